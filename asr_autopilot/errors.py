@@ -1,0 +1,37 @@
+"""The project's exception hierarchy."""
+
+from __future__ import annotations
+
+
+class AsrError(Exception):
+    """Base class of every error raised by asr-autopilot."""
+
+
+class ConfigError(AsrError, ValueError):
+    """A configuration file is missing, malformed, or holds a value out of range.
+
+    The message always names the file, the key and, for values, the allowed range.
+    """
+
+    def __init__(self, file: str, key: str, problem: str) -> None:
+        self.file = file
+        self.key = key
+        self.problem = problem
+        super().__init__(f"{file}: {key}: {problem}")
+
+
+class DimensionError(AsrError, ValueError):
+    """An array argument has the wrong shape."""
+
+
+class SettingError(AsrError, ValueError):
+    """Settings that are each in range but inconsistent together.
+
+    Raised by a settings dataclass's own checks; the config loader adds the file name
+    and re-raises it as :class:`ConfigError`.
+    """
+
+    def __init__(self, key: str, problem: str) -> None:
+        self.key = key
+        self.problem = problem
+        super().__init__(f"{key}: {problem}")

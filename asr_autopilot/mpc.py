@@ -1,0 +1,566 @@
+"""Incremental, constrained MPC on OSQP (paper eqs. 10-13).
+
+Augmented state ``xi(k) = [x(k); tau(k-1)]`` (eq. 10); the decision variable is the
+sequence of wrench increments ``dU = [dtau(k) .. dtau(k+Nc-1)]`` plus one slack
+``eps``. The cost of eq. 11::
+
+    J = sum_{i=1..Np} |eta(k+i) - eta_ref(k+i)|_Q^2 + sum_{i=0..Nc-1} |dtau(k+i)|_R^2 + rho eps^2
+
+is written, with the prediction ``Y = Psi xi + Theta dU + (free drift)`` (eq. 10) and the
+free-response error ``E = Y_free - Y_ref``, as ``dU' H dU + 2 E' Qbar Theta dU + rho eps^2``
+with ``H = Theta' Qbar Theta + Rbar`` (eqs. 12-13). OSQP minimises ``1/2 z'Pz + q'z``, so
+``P = 2 blkdiag(H, rho)`` and ``q = [2 Theta' Qbar E; 0]``: both halves doubled, not one.
+
+Constraints (eq. 11 and Problem 1):
+
+* ``dtau_min <= dtau(k+i) <= dtau_max`` (hard),
+* ``tau_min <= tau(k-1) + sum_{j<=i} dtau(k+j) <= tau_max`` (hard),
+* ``u_min - eps <= u(k+i) <= u_max + eps`` and ``|r(k+i)| <= r_max + eps`` over the whole
+  prediction horizon (soft: the slack, weighted by rho, is what lets them give),
+* ``eps >= 0``.
+
+Linearisation: about the current state and the previous input, once per step, with the
+affine term of :func:`asr_autopilot.model.discretise`, and held over the horizon (eq. 10
+uses one Theta). The current state is chosen over the reference because the robot starts
+metres and up to pi rad away from the reference in every one of the paper's cases: a
+model linearised at the reference would predict the response of a robot that is not
+there, while the current-state model is exact to first order where the first move, the
+only one applied, acts. With T = 0.05 s and Np = 15 the horizon is 0.75 s, short enough
+for the held heading linearisation.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+import osqp
+import scipy.sparse as sp
+
+from asr_autopilot.adaptive import AdaptiveSettings, adaptive_weights
+from asr_autopilot.errors import DimensionError, SettingError
+from asr_autopilot.model import (
+    JACOBIAN_PATTERN_A,
+    JACOBIAN_PATTERN_B,
+    N_INPUT,
+    N_STATE,
+    ModelParams,
+    StateIndex,
+    discretise,
+)
+from asr_autopilot.schema import param
+
+FloatArray = npt.NDArray[np.float64]
+
+_N_AUG = N_STATE + N_INPUT
+_SPEED_ROWS = (StateIndex.SURGE, StateIndex.YAW_RATE)
+_SPEED_ROWS_LIST = [int(i) for i in _SPEED_ROWS]
+#: OSQP's infinity: bounds beyond it are treated as absent.
+_INF = 1e30
+#: A constraint whose dual is larger than this (in cost units per constraint unit) is active.
+_ACTIVE_DUAL = 1e-7
+
+
+def _shortest_turn(angle_rad: float) -> float:
+    """``angle_rad`` wrapped to [-pi, pi): the scalar hot-path twin of trajectory.wrap_angle."""
+    return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
+
+
+class Output(str, enum.Enum):
+    """Which part of the state the cost tracks (eq. 11's eta)."""
+
+    FULL = "full"
+    """eta = [x, y, theta, u, r]: the paper's five-entry Q; u_ref and r_ref from the path."""
+    POSE = "pose"
+    """eta = [x, y, theta] of eq. 9."""
+
+
+@dataclass(frozen=True)
+class MpcSettings:
+    """Settings of the incremental MPC. Defaults are the ``paper`` preset (section IV.A)."""
+
+    dt_s: float = param(0.05, unit="s", doc="T: control period", lo=0.001, hi=1.0)
+    prediction_horizon: int = param(15, unit="steps", doc="Np: prediction horizon", lo=1, hi=200)
+    control_horizon: int = param(8, unit="steps", doc="Nc: number of free moves", lo=1, hi=200)
+    output: str = param(
+        "full",
+        unit="-",
+        doc="tracked output: full = [x,y,theta,u,r], pose = [x,y,theta]",
+        choices=("full", "pose"),
+    )
+    q_weights: tuple[float, ...] = param(
+        (1.0, 10.0, 1.0, 1.0, 1.0),
+        unit="1/unit^2",
+        length=5,
+        lo=0.0,
+        hi=1e6,
+        doc="Q: output-error weights on x, y, theta, u, r (u, r ignored for pose output)",
+    )
+    r_weights: tuple[float, ...] = param(
+        (0.01, 0.01),
+        unit="1/N^2, 1/(N m)^2",
+        length=2,
+        lo=0.0,
+        lo_open=True,
+        hi=1e6,
+        doc="R: weights on the increments of F_u and F_r",
+    )
+    slack_weight: float = param(
+        1e4,
+        unit="1/(unit^2)",
+        doc="rho: weight of the squared slack",
+        lo=0.0,
+        lo_open=True,
+        hi=1e10,
+    )
+    tau_min: tuple[float, ...] = param(
+        (-4.0, -4.0), unit="N, N m", length=2, lo=-1e3, hi=1e3, doc="U_min: lowest F_u and F_r"
+    )
+    tau_max: tuple[float, ...] = param(
+        (4.0, 4.0), unit="N, N m", length=2, lo=-1e3, hi=1e3, doc="U_max: highest F_u and F_r"
+    )
+    dtau_min: tuple[float, ...] = param(
+        (-1.0, -1.0),
+        unit="N, N m per step",
+        length=2,
+        lo=-1e3,
+        hi=0.0,
+        doc="dU_min: most negative change of F_u and F_r in one step",
+    )
+    dtau_max: tuple[float, ...] = param(
+        (1.0, 1.0),
+        unit="N, N m per step",
+        length=2,
+        lo=0.0,
+        hi=1e3,
+        doc="dU_max: most positive change of F_u and F_r in one step",
+    )
+    surge_min_m_s: float = param(
+        -0.3, unit="m/s", doc="soft lower limit on surge speed u (Problem 1)", lo=-10.0, hi=0.0
+    )
+    surge_max_m_s: float = param(
+        0.6, unit="m/s", doc="soft upper limit on surge speed u (Problem 1)", lo=0.0, hi=10.0
+    )
+    yaw_rate_max_rad_s: float = param(
+        1.5,
+        unit="rad/s",
+        doc="soft limit on |yaw rate r| (Problem 1)",
+        lo=0.0,
+        lo_open=True,
+        hi=50.0,
+    )
+    eps_abs: float = param(
+        1e-6, unit="-", doc="OSQP absolute tolerance", lo=0.0, lo_open=True, hi=1e-1
+    )
+    eps_rel: float = param(
+        1e-6, unit="-", doc="OSQP relative tolerance", lo=0.0, lo_open=True, hi=1e-1
+    )
+    max_iter: int = param(4000, unit="iterations", doc="OSQP iteration limit", lo=10, hi=100000)
+    polishing: bool = param(
+        False,
+        unit="-",
+        doc="OSQP solution polishing; off: it prints on every solve without an active set "
+        "(osqp issue 785) and can accept a worse point (osqp issue 790)",
+    )
+
+    def __post_init__(self) -> None:
+        if self.control_horizon > self.prediction_horizon:
+            raise SettingError(
+                "control_horizon",
+                f"{self.control_horizon} exceeds prediction_horizon {self.prediction_horizon}",
+            )
+        for i, name in enumerate(("F_u", "F_r")):
+            if not self.tau_min[i] < self.tau_max[i]:
+                raise SettingError("tau_min", f"want tau_min < tau_max for {name}")
+        if not self.surge_min_m_s < self.surge_max_m_s:
+            raise SettingError("surge_min_m_s", "want surge_min_m_s < surge_max_m_s")
+
+    @property
+    def output_indices(self) -> tuple[int, ...]:
+        """State indices of the tracked output eta."""
+        return (0, 1, 2, 3, 4) if self.output == Output.FULL.value else (0, 1, 2)
+
+
+class SolveStatus(str, enum.Enum):
+    """How the command of one step was obtained."""
+
+    SOLVED = "solved"
+    FALLBACK_PLAN = "fallback_plan"
+    """The QP did not solve; the next move of the last good plan was used."""
+    FALLBACK_NEUTRAL = "fallback_neutral"
+    """No plan left; the wrench ramps to zero within the increment limits."""
+
+
+@dataclass(frozen=True)
+class MpcResult:
+    """One MPC step: the command and what went into it."""
+
+    tau: FloatArray
+    """Wrench to apply now, [F_u N, F_r N m]; always inside U and dU bounds."""
+    status: SolveStatus
+    osqp_status: str
+    iterations: int
+    solve_time_s: float
+    """OSQP's own run time (setup excluded) of this step."""
+    slack: float
+    q_weights: FloatArray
+    """Output weights used this step (adaptive or fixed)."""
+    predicted_states: FloatArray
+    """(Np, 5) predicted states x(k+1..k+Np) under the optimal plan."""
+    delta_plan: FloatArray
+    """(Nc, 2) optimal increments."""
+    active_input_bound: bool
+    """A U or dU bound is active in the solution."""
+    active_soft_limit: bool = field(default=False)
+    """A soft speed limit needed the slack."""
+
+    @property
+    def constrained(self) -> bool:
+        """Any constraint shaped the solution this step."""
+        return self.active_input_bound or self.active_soft_limit
+
+
+class IncrementalMpc:
+    """The MPC of eqs. 10-13, set up once and updated every step.
+
+    ``step`` relinearises, refreshes the QP data in place (the sparsity pattern is
+    fixed at construction), warm-starts from the shifted previous plan, solves and
+    checks the status. It never raises on a solver failure: it falls back to the
+    previous plan, then to a ramp to zero, and reports which.
+    """
+
+    def __init__(
+        self,
+        model: ModelParams,
+        settings: MpcSettings,
+        adaptive: AdaptiveSettings | None = None,
+    ) -> None:
+        self.model = model
+        self.settings = settings
+        self.adaptive = adaptive if adaptive is not None else AdaptiveSettings()
+        s = settings
+        self.np_ = s.prediction_horizon
+        self.nc = s.control_horizon
+        self.out_idx = np.array(s.output_indices)
+        self.ny = len(self.out_idx)
+        self.n_du = self.nc * N_INPUT
+        self.n_var = self.n_du + 1
+        self.q_fixed = np.asarray(s.q_weights, dtype=np.float64)[self.out_idx]
+        self._q_fixed_bar = np.tile(self.q_fixed, self.np_)
+        self.r_bar = np.tile(np.asarray(s.r_weights, dtype=np.float64), self.nc)
+        self._r_diag = np.diag(self.r_bar)
+        self.tau_min = np.asarray(s.tau_min, dtype=np.float64)
+        self.tau_max = np.asarray(s.tau_max, dtype=np.float64)
+        self.dtau_min = np.asarray(s.dtau_min, dtype=np.float64)
+        self.dtau_max = np.asarray(s.dtau_max, dtype=np.float64)
+        self.speed_max = np.array([s.surge_max_m_s, s.yaw_rate_max_rad_s])
+        self.speed_min = np.array([s.surge_min_m_s, -s.yaw_rate_max_rad_s])
+
+        # Block-Toeplitz index of Theta: block (j, m) is C A~^(j-m) B~ for m <= j (0-based j
+        # = step k+j+1), block Np (all zeros) elsewhere.
+        j = np.arange(self.np_)[:, None]
+        m = np.arange(self.nc)[None, :]
+        self._toeplitz_idx = np.where(m <= j, j - m, self.np_)
+        self._A_aug = np.zeros((_N_AUG, _N_AUG))
+        self._A_aug[N_STATE:, N_STATE:] = np.eye(N_INPUT)
+        self._W = np.zeros((self.np_ + 1, _N_AUG, N_INPUT + 2))
+        self._W[0, N_STATE:, :N_INPUT] = np.eye(N_INPUT)
+        self._blocks = np.zeros((self.np_ + 1, N_STATE, N_INPUT))  # block Np stays zero
+        # theta_full[(j, state), (m, input)] = blocks[toeplitz[j, m], state, input], as one
+        # gather from the flat blocks array.
+        jj, ss, mm, ii = np.meshgrid(
+            np.arange(self.np_),
+            np.arange(N_STATE),
+            np.arange(self.nc),
+            np.arange(N_INPUT),
+            indexing="ij",
+        )
+        flat = (self._toeplitz_idx[jj, mm] * N_STATE + ss) * N_INPUT + ii
+        self._theta_gather = flat.reshape(self.np_ * N_STATE, self.n_du)
+        self._build_constraint_structure()
+        self._solver = osqp.OSQP()
+        self._setup_solver()
+        self.reset()
+
+    # ------------------------------------------------------------------ set-up
+    def _build_constraint_structure(self) -> None:
+        nc, np_, n_du = self.nc, self.np_, self.n_du
+        # Soft speed limits at steps 1..Nc and Np only. In the model u and r are each a
+        # first-order lag of one input (eq. 7); after the last move the input is held,
+        # so from step Nc on each speed moves monotonically and its extremes over
+        # Nc..Np are at the two ends: these rows bound every predicted step.
+        steps = sorted(set(range(nc)) | {np_ - 1})
+        self._speed_steps = np.array(steps)
+        n_speed = len(steps) * len(_SPEED_ROWS)
+        self.n_con = 2 * n_du + 2 * n_speed + 1
+        A = np.zeros((self.n_con, self.n_var))
+        A[:n_du, :n_du] = np.eye(n_du)  # dU bounds
+        A[n_du : 2 * n_du, :n_du] = np.kron(np.tril(np.ones((nc, nc))), np.eye(N_INPUT))  # U
+        self._row_speed_hi = slice(2 * n_du, 2 * n_du + n_speed)
+        self._row_speed_lo = slice(2 * n_du + n_speed, 2 * n_du + 2 * n_speed)
+        A[self._row_speed_hi, n_du] = -1.0
+        A[self._row_speed_lo, n_du] = 1.0
+        A[-1, n_du] = 1.0  # eps >= 0
+        # Sparsity fixed by structure, not by the numbers of one step: a speed row at
+        # step j can depend on move m only if m <= j and the model's Jacobian pattern
+        # links that input to that speed (it does not link F_r to u, nor F_u to r).
+        speed_mask = self._structural_speed_mask()
+        mask = A != 0.0
+        mask[self._row_speed_hi, :n_du] = speed_mask
+        mask[self._row_speed_lo, :n_du] = speed_mask
+        self._A_dense = A
+        self._A_mask_t = mask.T.copy()
+        self._P_mask_t = np.triu(np.ones((self.n_var, self.n_var), dtype=bool)).T.copy()
+        self._P_mask_t[n_du, :n_du] = False  # no H-eps coupling
+        self._P_mask_t[:n_du, n_du] = False
+        self._P_dense = np.zeros((self.n_var, self.n_var))
+        self._q_lin = np.zeros(self.n_var)
+        self._l = np.full(self.n_con, -_INF)
+        self._u = np.full(self.n_con, _INF)
+        self._l[:n_du] = np.tile(self.dtau_min, nc)
+        self._u[:n_du] = np.tile(self.dtau_max, nc)
+        self._l[-1] = 0.0
+        self._speed_max_bar = np.tile(self.speed_max, len(steps))
+        self._speed_min_bar = np.tile(self.speed_min, len(steps))
+        # Flat positions of the speed rows' entries inside theta_full and x_free.
+        st, sr = np.meshgrid(self._speed_steps, np.array(_SPEED_ROWS_LIST), indexing="ij")
+        self._speed_state_rows = (st * N_STATE + sr).ravel()
+
+    def _structural_speed_mask(self) -> npt.NDArray[np.bool_]:
+        """Which (speed row, move) entries of the constraint matrix can be non-zero."""
+        a = np.zeros((_N_AUG, _N_AUG), dtype=bool)
+        a[:N_STATE, :N_STATE] = JACOBIAN_PATTERN_A | np.eye(N_STATE, dtype=bool)
+        a[:N_STATE, N_STATE:] = JACOBIAN_PATTERN_B
+        a[N_STATE:, N_STATE:] = np.eye(N_INPUT, dtype=bool)
+        reach = np.vstack([JACOBIAN_PATTERN_B, np.eye(N_INPUT, dtype=bool)])
+        blocks = np.zeros((self.np_ + 1, len(_SPEED_ROWS), N_INPUT), dtype=bool)
+        for i in range(self.np_):
+            blocks[i] = reach[list(_SPEED_ROWS)]
+            reach = (a.astype(np.int64) @ reach.astype(np.int64)) > 0
+        mask4 = blocks[self._toeplitz_idx[self._speed_steps]]  # (steps, Nc, 2, 2)
+        mask: npt.NDArray[np.bool_] = mask4.transpose(0, 2, 1, 3).reshape(-1, self.n_du)
+        return mask
+
+    @staticmethod
+    def _csc(dense: FloatArray, mask_t: npt.NDArray[np.bool_]) -> sp.csc_matrix:
+        rows, cols = np.nonzero(mask_t.T)
+        # Explicit entries (even zeros) so the pattern never changes between updates.
+        mat = sp.csc_matrix((dense[rows, cols], (rows, cols)), shape=dense.shape)
+        mat.sort_indices()
+        return mat
+
+    def _setup_solver(self) -> None:
+        s = self.settings
+        # Any positive definite placeholder with the right pattern; step() overwrites it.
+        self._P_dense[:] = np.eye(self.n_var)
+        self._P_dense[self.n_du, self.n_du] = 2.0 * s.slack_weight  # never changes
+        P = self._csc(self._P_dense, self._P_mask_t)
+        A = self._csc(self._A_dense, self._A_mask_t)
+        if P.nnz != int(self._P_mask_t.sum()) or A.nnz != int(self._A_mask_t.sum()):
+            raise AssertionError("QP sparsity pattern lost entries")  # programming error
+        self._solver.setup(
+            P,
+            np.zeros(self.n_var),
+            A,
+            self._l,
+            self._u,
+            verbose=False,
+            eps_abs=s.eps_abs,
+            eps_rel=s.eps_rel,
+            max_iter=s.max_iter,
+            polishing=s.polishing,
+            warm_starting=True,
+            polish_refine_iter=5,
+        )
+
+    def reset(self, tau_prev: FloatArray | None = None) -> None:
+        """Forget the plan; ``tau_prev`` is the wrench now applied (default zero)."""
+        self.tau_prev = np.zeros(N_INPUT) if tau_prev is None else np.asarray(tau_prev, float)
+        self._plan = np.zeros((self.nc, N_INPUT))
+        self._plan_next = self.nc  # no usable plan
+        self._z_warm = np.zeros(self.n_var)
+        self._q_lin[:] = 0.0
+
+    # --------------------------------------------------------------- one step
+    def prediction(self, state: FloatArray, tau_prev: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Free response and Theta of eq. 10 for the full state.
+
+        Returns ``(x_free, theta_full)``: x_free (Np, 5) is the state predicted with all
+        increments zero; theta_full (Np*5, Nc*2) maps dU to the change of the stacked
+        states x(k+1..k+Np).
+        """
+        dm = discretise(self.model, state, tau_prev, self.settings.dt_s)
+        A_aug = self._A_aug
+        A_aug[:N_STATE, :N_STATE] = dm.A_d
+        A_aug[:N_STATE, N_STATE:] = dm.B_d
+        # W_l = A~^l [B~ | xi(k) | c~]: one 7x7 product per horizon step gives the
+        # Theta blocks (first two columns), the initial-state response and the drift.
+        W = self._W  # W[0, 5:, :2] = I and W[0, 5:, 3] = 0 were set at construction
+        W[0, :N_STATE, :N_INPUT] = dm.B_d
+        W[0, :N_STATE, N_INPUT] = state
+        W[0, N_STATE:, N_INPUT] = tau_prev
+        W[0, :N_STATE, N_INPUT + 1] = dm.c_d
+        for i in range(self.np_):
+            np.matmul(A_aug, W[i], out=W[i + 1])
+        drift = np.cumsum(W[: self.np_, :N_STATE, N_INPUT + 1], axis=0)
+        x_free = W[1:, :N_STATE, N_INPUT] + drift
+        blocks = self._blocks
+        blocks[: self.np_] = W[: self.np_, :N_STATE, :N_INPUT]
+        theta_full = blocks.ravel().take(self._theta_gather)
+        return x_free, theta_full
+
+    def step(
+        self,
+        state: FloatArray,
+        reference: FloatArray,
+        tau_prev: FloatArray | None = None,
+    ) -> MpcResult:
+        """Compute the wrench for this step.
+
+        ``state`` is x(k) (5,); ``reference`` is eta_ref(k+1..k+Np) as full states
+        (Np, 5), heading unwrapped along the path; ``tau_prev`` is tau(k-1), by default
+        the last command this controller returned.
+        """
+        state = np.asarray(state, dtype=np.float64)
+        reference = np.asarray(reference, dtype=np.float64)
+        if state.shape != (N_STATE,):
+            raise DimensionError(f"state must have shape ({N_STATE},), got {state.shape}")
+        if reference.shape != (self.np_, N_STATE):
+            raise DimensionError(
+                f"reference must have shape ({self.np_}, {N_STATE}), got {reference.shape}"
+            )
+        if tau_prev is not None:
+            self.tau_prev = np.asarray(tau_prev, dtype=np.float64)
+        # tau(k-1) outside U would make the QP infeasible; the wrench is clipped anyway.
+        tau0 = np.minimum(np.maximum(self.tau_prev, self.tau_min), self.tau_max)
+        # One sum is non-finite exactly when some element is NaN or infinite.
+        if not math.isfinite(float(tau0.sum()) + float(state.sum()) + float(reference.sum())):
+            return self._fallback(np.where(np.isfinite(tau0), tau0, 0.0), "non-finite input", 0.0)
+
+        # Heading continuous with the reference, so the error is the shortest turn.
+        x0 = state.copy()
+        ref_heading = float(reference[0, StateIndex.HEADING])
+        x0[StateIndex.HEADING] = ref_heading + _shortest_turn(
+            float(state[StateIndex.HEADING]) - ref_heading
+        )
+        x_free, theta_full = self.prediction(x0, tau0)
+        n_du = self.n_du
+        theta3 = theta_full.reshape(self.np_, N_STATE, n_du)
+        if self.ny == N_STATE:
+            theta_out = theta_full
+            err_free = (x_free - reference).ravel()
+        else:
+            theta_out = theta3[:, self.out_idx, :].reshape(self.np_ * self.ny, n_du)
+            err_free = (x_free[:, self.out_idx] - reference[:, self.out_idx]).ravel()
+
+        if self.adaptive.enabled:
+            err_pred = (err_free + theta_out @ self._z_warm[:n_du]).reshape(self.np_, self.ny)
+            q = adaptive_weights(err_pred, self.adaptive, self.out_idx)
+            q_bar = np.tile(q, self.np_)
+        else:
+            q, q_bar = self.q_fixed, self._q_fixed_bar
+
+        # eqs. 12-13 in OSQP's 1/2 z'Pz + q'z form: P = 2 H, q = 2 Theta' Qbar E.
+        weighted = theta_out.T * q_bar
+        P = self._P_dense
+        np.matmul(weighted, theta_out, out=P[:n_du, :n_du])
+        P[:n_du, :n_du] += self._r_diag
+        P[:n_du, :n_du] *= 2.0
+        lin = self._q_lin
+        np.matmul(weighted, err_free, out=lin[:n_du])
+        lin[:n_du] *= 2.0
+
+        speed_theta = theta_full[self._speed_state_rows]
+        speed_free = x_free.ravel()[self._speed_state_rows]
+        A = self._A_dense
+        A[self._row_speed_hi, :n_du] = speed_theta
+        A[self._row_speed_lo, :n_du] = speed_theta
+        self._l[n_du : 2 * n_du].reshape(self.nc, N_INPUT)[:] = self.tau_min - tau0
+        self._u[n_du : 2 * n_du].reshape(self.nc, N_INPUT)[:] = self.tau_max - tau0
+        np.subtract(self._speed_max_bar, speed_free, out=self._u[self._row_speed_hi])
+        np.subtract(self._speed_min_bar, speed_free, out=self._l[self._row_speed_lo])
+
+        self._solver.update(
+            Px=P.T[self._P_mask_t], Ax=A.T[self._A_mask_t], q=lin, l=self._l, u=self._u
+        )
+        self._solver.warm_start(x=self._z_warm)
+        t0 = time.perf_counter()
+        res = self._solver.solve(raise_error=False)
+        wall = time.perf_counter() - t0
+        info = res.info
+        z = np.asarray(res.x, dtype=np.float64)
+        if info.status_val != osqp.SolverStatus.OSQP_SOLVED or not np.isfinite(z).all():
+            return self._fallback(tau0, str(info.status), wall, int(info.iter))
+
+        du = z[:n_du]
+        plan = du.reshape(self.nc, N_INPUT)
+        tau = self._clip_command(tau0 + plan[0], tau0)
+        y = np.asarray(res.y, dtype=np.float64)
+        active_input = bool(np.abs(y[: 2 * n_du]).max() > _ACTIVE_DUAL)
+        slack = float(max(z[n_du], 0.0))
+        predicted = x_free + (theta_full @ du).reshape(self.np_, N_STATE)
+        self._plan = plan
+        self._plan_next = 1
+        # Warm start of the next step: this plan shifted by one move, the last held.
+        warm = self._z_warm
+        warm[: n_du - N_INPUT] = du[N_INPUT:]
+        warm[n_du - N_INPUT : n_du] = 0.0
+        warm[n_du] = slack
+        self.tau_prev = tau
+        return MpcResult(
+            tau=tau,
+            status=SolveStatus.SOLVED,
+            osqp_status=str(info.status),
+            iterations=int(info.iter),
+            solve_time_s=wall,
+            slack=slack,
+            q_weights=q,
+            predicted_states=predicted,
+            delta_plan=plan,
+            active_input_bound=active_input,
+            active_soft_limit=slack > 1e-6,
+        )
+
+    def last_qp(self) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+        """The QP of the last solved step as dense (P, q, A, l, u), for checks and tests.
+
+        P is the full symmetric matrix of OSQP's ``1/2 z'Pz + q'z``; ``l <= Az <= u``.
+        """
+        P = np.triu(self._P_dense)
+        P = P + np.triu(P, 1).T
+        return P, self._q_lin.copy(), self._A_dense.copy(), self._l.copy(), self._u.copy()
+
+    def _clip_command(self, tau: FloatArray, tau0: FloatArray) -> FloatArray:
+        """Keep the command inside U and inside tau(k-1) + [dU_min, dU_max]."""
+        lo = np.maximum(self.tau_min, tau0 + self.dtau_min)
+        hi = np.minimum(self.tau_max, tau0 + self.dtau_max)
+        return np.minimum(np.maximum(tau, lo), hi)
+
+    def _fallback(
+        self, tau0: FloatArray, why: str, wall_s: float, iterations: int = 0
+    ) -> MpcResult:
+        if self._plan_next < self.nc:
+            tau = self._clip_command(tau0 + self._plan[self._plan_next], tau0)
+            self._plan_next += 1
+            status = SolveStatus.FALLBACK_PLAN
+        else:
+            tau = self._clip_command(np.zeros(N_INPUT), tau0)  # ramp to zero
+            status = SolveStatus.FALLBACK_NEUTRAL
+        self._z_warm = np.zeros(self.n_var)
+        self.tau_prev = tau
+        return MpcResult(
+            tau=tau,
+            status=status,
+            osqp_status=why,
+            iterations=iterations,
+            solve_time_s=wall_s,
+            slack=0.0,
+            q_weights=self.q_fixed,
+            predicted_states=np.full((self.np_, N_STATE), np.nan),
+            delta_plan=np.zeros((self.nc, N_INPUT)),
+            active_input_bound=False,
+        )
