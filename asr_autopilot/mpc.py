@@ -384,6 +384,8 @@ class IncrementalMpc:
         self._plan_next = self.nc  # no usable plan
         self._z_warm = np.zeros(self.n_var)
         self._q_lin[:] = 0.0
+        self._last_z = np.zeros(self.n_var)
+        self._last_y = np.zeros(self.n_con)
 
     # --------------------------------------------------------------- one step
     def prediction(self, state: FloatArray, tau_prev: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -500,6 +502,7 @@ class IncrementalMpc:
         plan = du.reshape(self.nc, N_INPUT)
         tau = self._clip_command(tau0 + plan[0], tau0)
         y = np.asarray(res.y, dtype=np.float64)
+        self._last_z, self._last_y = z, y
         active_input = bool(np.abs(y[: 2 * n_du]).max() > _ACTIVE_DUAL)
         slack = float(max(z[n_du], 0.0))
         predicted = x_free + (theta_full @ du).reshape(self.np_, N_STATE)
@@ -533,6 +536,10 @@ class IncrementalMpc:
         P = np.triu(self._P_dense)
         P = P + np.triu(P, 1).T
         return P, self._q_lin.copy(), self._A_dense.copy(), self._l.copy(), self._u.copy()
+
+    def last_solution(self) -> tuple[FloatArray, FloatArray]:
+        """Primal [dU; eps] and dual solution of the last solved QP."""
+        return self._last_z.copy(), self._last_y.copy()
 
     def _clip_command(self, tau: FloatArray, tau0: FloatArray) -> FloatArray:
         """Keep the command inside U and inside tau(k-1) + [dU_min, dU_max]."""

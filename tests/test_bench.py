@@ -1,0 +1,29 @@
+"""tools/bench_mpc.py runs, reports its fields, and both controllers agree.
+
+Only correctness is asserted here; the speed figures are for the README, measured by
+running the tool, never in a timed test.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def test_bench_reports_json_and_the_baseline_solves_the_same_qp() -> None:
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "tools" / "bench_mpc.py"), "--json", "--steps", "120",
+         "--baseline-steps", "40"],
+        capture_output=True, text=True, timeout=300, check=False, cwd=ROOT,
+    )
+    assert proc.returncode == 0, proc.stderr
+    report = json.loads(proc.stdout)
+    assert set(report) >= {"median_us", "p99_us", "baseline_median_us", "ratio"}
+    assert report["median_us"] > 0 and report["baseline_median_us"] > 0
+    assert report["ratio"] == report["baseline_median_us"] / report["median_us"]
+    # Same QP, same tolerances: the commands differ by solver tolerance only.
+    assert report["max_command_difference"] < 1e-3

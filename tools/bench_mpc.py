@@ -1,0 +1,227 @@
+#!/usr/bin/env python3
+"""Benchmark one full MPC step against a straightforward port of the textbook method.
+
+Both controllers solve the same QP (eqs. 10-13, same linearisation, same tolerances)
+at the same sequence of states, taken from a closed-loop run of the paper preset on
+the rectangle, so the timings compare like with like. The baseline builds Psi, Theta,
+H and the constraint matrix with Python loops and sets OSQP up anew every step, as a
+direct transcription of the textbook method does; asr_autopilot's controller sets the
+QP up once and updates it in place, warm-started.
+
+    python tools/bench_mpc.py [--steps N] [--json]
+
+prints median and p99 of the step in microseconds, the baseline's median and their
+ratio; ``--json`` prints {"median_us", "p99_us", "baseline_median_us", "ratio",
+"max_command_difference"} instead. Exit status 1 if the two controllers disagree.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+
+import numpy as np
+import numpy.typing as npt
+import osqp
+import scipy.sparse as sp
+
+from asr_autopilot.config import ControllerConfig, load_controller, preset_path
+from asr_autopilot.model import ModelParams, discretise, rk4_step
+from asr_autopilot.mpc import IncrementalMpc, MpcSettings
+from asr_autopilot.scenarios import make_scenario
+
+FloatArray = npt.NDArray[np.float64]
+
+#: The two controllers' first moves may differ by the solvers' tolerance, no more (N).
+AGREEMENT_N = 1e-3
+
+
+class TextbookMpc:
+    """The incremental MPC transcribed loop by loop, OSQP set up anew each step."""
+
+    def __init__(self, model: ModelParams, s: MpcSettings) -> None:
+        self.model = model
+        self.s = s
+
+    def step(self, state: FloatArray, reference: FloatArray, tau_prev: FloatArray) -> FloatArray:
+        s = self.s
+        nx, nu, np_, nc = 5, 2, s.prediction_horizon, s.control_horizon
+        x0 = state.copy()
+        d = x0[2] - reference[0, 2]
+        x0[2] = reference[0, 2] + (d + math.pi) % (2 * math.pi) - math.pi
+        dm = discretise(self.model, x0, tau_prev, s.dt_s)
+        n = nx + nu
+        At = np.zeros((n, n))
+        Bt = np.zeros((n, nu))
+        for i in range(nx):
+            for j in range(nx):
+                At[i, j] = dm.A_d[i, j]
+            for j in range(nu):
+                At[i, nx + j] = dm.B_d[i, j]
+                Bt[i, j] = dm.B_d[i, j]
+        for j in range(nu):
+            At[nx + j, nx + j] = 1.0
+            Bt[nx + j, j] = 1.0
+        ct = np.concatenate([dm.c_d, np.zeros(nu)])
+        C = np.zeros((nx, n))
+        for i in range(nx):
+            C[i, i] = 1.0
+        xi = np.concatenate([x0, tau_prev])
+        # Psi xi + drift and Theta of eq. 10, block by block.
+        free = np.zeros(np_ * nx)
+        Theta = np.zeros((np_ * nx, nc * nu))
+        for i in range(np_):
+            Ai = np.linalg.matrix_power(At, i + 1)
+            drift = np.zeros(n)
+            for k in range(i + 1):
+                drift += np.linalg.matrix_power(At, k) @ ct
+            free[i * nx : (i + 1) * nx] = C @ (Ai @ xi + drift)
+            for j in range(nc):
+                if j <= i:
+                    blk = C @ np.linalg.matrix_power(At, i - j) @ Bt
+                    for a in range(nx):
+                        for b in range(nu):
+                            Theta[i * nx + a, j * nu + b] = blk[a, b]
+        Q = np.zeros((np_ * nx, np_ * nx))
+        for i in range(np_):
+            for a in range(nx):
+                Q[i * nx + a, i * nx + a] = s.q_weights[a]
+        R = np.zeros((nc * nu, nc * nu))
+        for j in range(nc):
+            for b in range(nu):
+                R[j * nu + b, j * nu + b] = s.r_weights[b]
+        E = free - reference.ravel()
+        H = Theta.T @ Q @ Theta + R
+        nv = nc * nu + 1
+        P = np.zeros((nv, nv))
+        P[: nc * nu, : nc * nu] = 2 * H
+        P[-1, -1] = 2 * s.slack_weight
+        q = np.zeros(nv)
+        q[: nc * nu] = 2 * Theta.T @ Q @ E
+        rows: list[FloatArray] = []
+        lo: list[float] = []
+        hi: list[float] = []
+        for j in range(nc):  # dU bounds
+            for b in range(nu):
+                r = np.zeros(nv)
+                r[j * nu + b] = 1.0
+                rows.append(r)
+                lo.append(s.dtau_min[b])
+                hi.append(s.dtau_max[b])
+        for j in range(nc):  # U bounds
+            for b in range(nu):
+                r = np.zeros(nv)
+                for k in range(j + 1):
+                    r[k * nu + b] = 1.0
+                rows.append(r)
+                lo.append(s.tau_min[b] - tau_prev[b])
+                hi.append(s.tau_max[b] - tau_prev[b])
+        limits = ((3, s.surge_min_m_s, s.surge_max_m_s),
+                  (4, -s.yaw_rate_max_rad_s, s.yaw_rate_max_rad_s))
+        for i in range(np_):  # soft speed limits at every step
+            for idx, vmin, vmax in limits:
+                r = np.zeros(nv)
+                r[: nc * nu] = Theta[i * nx + idx]
+                r[-1] = -1.0
+                rows.append(r)
+                lo.append(-osqp.constant("OSQP_INFTY"))
+                hi.append(vmax - free[i * nx + idx])
+                r = np.zeros(nv)
+                r[: nc * nu] = Theta[i * nx + idx]
+                r[-1] = 1.0
+                rows.append(r)
+                lo.append(vmin - free[i * nx + idx])
+                hi.append(osqp.constant("OSQP_INFTY"))
+        r = np.zeros(nv)
+        r[-1] = 1.0
+        rows.append(r)
+        lo.append(0.0)
+        hi.append(osqp.constant("OSQP_INFTY"))
+        solver = osqp.OSQP()
+        solver.setup(
+            sp.csc_matrix(np.triu(P)), q, sp.csc_matrix(np.array(rows)), np.array(lo),
+            np.array(hi), verbose=False, eps_abs=s.eps_abs, eps_rel=s.eps_rel,
+            max_iter=s.max_iter, polishing=False,
+        )
+        res = solver.solve(raise_error=False)
+        if res.info.status_val != osqp.SolverStatus.OSQP_SOLVED:
+            raise RuntimeError(f"baseline did not solve: {res.info.status}")
+        tau: FloatArray = tau_prev + np.asarray(res.x[:nu])
+        return tau
+
+
+def closed_loop_inputs(
+    config: ControllerConfig, steps: int
+) -> tuple[list[FloatArray], list[FloatArray], list[FloatArray], list[float], list[FloatArray]]:
+    """Run the fast MPC in closed loop; return its inputs, step times and commands."""
+    scenario = make_scenario(
+        "rectangle", speed_m_s=config.guidance.cruise_speed_m_s,
+        corner_radius_m=config.guidance.corner_radius_m,
+    )
+    model, s = config.vehicle.model, config.mpc
+    mpc = IncrementalMpc(model, s, config.adaptive)
+    x = np.asarray(scenario.initial_state, dtype=np.float64)
+    states, refs, prevs, times, taus = [], [], [], [], []
+    for k in range(steps):
+        ref = scenario.trajectory.window(k * s.dt_s, s.dt_s, s.prediction_horizon)
+        prev = mpc.tau_prev.copy()
+        t0 = time.perf_counter()
+        result = mpc.step(x, ref)
+        times.append(time.perf_counter() - t0)
+        states.append(x)
+        refs.append(ref)
+        prevs.append(prev)
+        taus.append(result.tau)
+        x = rk4_step(model, x, result.tau, s.dt_s, config.sim.rk4_substeps)
+    return states, refs, prevs, times, taus
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point; see the module docstring."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0] if __doc__ else None)
+    parser.add_argument("--steps", type=int, default=1500, help="closed-loop steps to time")
+    parser.add_argument("--baseline-steps", type=int, default=300,
+                        help="steps (the first ones of the same run) to time the baseline on")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    args = parser.parse_args(argv)
+    config = load_controller(preset_path("paper"))
+    states, refs, prevs, times, taus = closed_loop_inputs(config, args.steps)
+    baseline = TextbookMpc(config.vehicle.model, config.mpc)
+    base_times = []
+    worst = 0.0
+    for k in range(min(args.baseline_steps, len(states))):
+        t0 = time.perf_counter()
+        tau = baseline.step(states[k], refs[k], prevs[k])
+        base_times.append(time.perf_counter() - t0)
+        worst = max(worst, float(np.max(np.abs(tau - taus[k]))))
+    us = np.array(times) * 1e6
+    base_us = np.array(base_times) * 1e6
+    report = {
+        "median_us": float(np.median(us)),
+        "p99_us": float(np.percentile(us, 99)),
+        "baseline_median_us": float(np.median(base_us)),
+        "ratio": float(np.median(base_us) / np.median(us)),
+        "max_command_difference": worst,
+    }
+    if args.json:
+        print(json.dumps(report))
+    else:
+        print(f"MPC step, Np = {config.mpc.prediction_horizon}, Nc = {config.mpc.control_horizon}"
+              f", {len(us)} closed-loop steps of the rectangle (paper preset)")
+        print(f"  asr_autopilot IncrementalMpc: median {report['median_us']:8.0f} us,"
+              f" p99 {report['p99_us']:8.0f} us")
+        print(f"  textbook port (loops, setup every step): median "
+              f"{report['baseline_median_us']:8.0f} us over {len(base_us)} steps")
+        print(f"  ratio (baseline / ours, medians): {report['ratio']:.1f}x")
+        print(f"  largest difference of the two commands: {worst:.2e} N")
+    if worst > AGREEMENT_N:
+        print(f"the controllers disagree by {worst:.3g} > {AGREEMENT_N} N", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
