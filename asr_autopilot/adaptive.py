@@ -64,8 +64,9 @@ def adaptive_weights(
     """
     idx = np.asarray(output_indices, dtype=np.intp)
     err = np.asarray(output_error, dtype=np.float64)
-    V = err.mean(axis=0) if settings.signed else np.abs(err).mean(axis=0)  # eq. 15
-    Q = np.asarray(settings.gain, dtype=np.float64)[idx] * V  # eq. 16
+    with np.errstate(over="ignore"):  # a huge error may overflow to inf: it saturates below
+        V = err.mean(axis=0) if settings.signed else np.abs(err).mean(axis=0)  # eq. 15
+        Q = np.asarray(settings.gain, dtype=np.float64)[idx] * V  # eq. 16
     S = np.asarray(settings.amplification, dtype=np.float64)[idx]
     # eq. 17; the exponent is clipped so a huge signed error cannot overflow to inf.
     weights: FloatArray = S / (1.0 + np.exp(np.clip(-Q + settings.offset, -700.0, 700.0)))

@@ -84,10 +84,11 @@ class Allocation:
 class Allocator:
     """Prioritised pseudo-inverse allocation with saturation.
 
-    The yaw moment is allocated first, scaled down only if it alone exceeds the jets'
-    limits; the surge force then takes whatever capacity is left, redistributed over
-    the jets that have not saturated. Heading authority matters more than speed for
-    tracking: losing surge slows the robot along the path, losing yaw sends it off it.
+    A wrench the jets can produce is produced exactly. Otherwise the yaw moment is
+    allocated first, scaled down only if it alone exceeds the jets' limits; the surge
+    force then takes whatever capacity is left, redistributed over the jets that have
+    not saturated. Heading authority matters more than speed for tracking: losing
+    surge slows the robot along the path, losing yaw sends it off it.
     """
 
     def __init__(self, thrusters: Sequence[ThrusterSpec]) -> None:
@@ -109,26 +110,44 @@ class Allocator:
         if tau.shape != (2,):
             raise DimensionError(f"tau must have shape (2,), got {tau.shape}")
         tau = np.where(np.isfinite(tau), tau, 0.0)
-        thrust = np.zeros(len(self.thrusters))
-        free = np.ones(len(self.thrusters), dtype=bool)
-        for axis in (1, 0):  # yaw first, then surge without disturbing the yaw moment
-            for _ in range(len(self.thrusters)):
-                residual = np.zeros(2)
-                residual[axis] = tau[axis] - float(self.L[axis] @ thrust)
-                L_free = self.L[:, free]
-                if abs(residual[axis]) < 1e-12 or np.linalg.matrix_rank(L_free) < 2:
-                    break
-                step = np.zeros(len(self.thrusters))
-                step[free] = np.linalg.pinv(L_free) @ residual
-                scale = self._max_scale(thrust, step)
-                thrust = thrust + min(1.0, scale) * step
-                if scale >= 1.0:
-                    break
-                # The jets that reached a limit keep it; the others share what is left.
-                free &= (thrust < self.upper_n - 1e-9) & (thrust > self.lower_n + 1e-9)
+        zero = np.zeros(len(self.thrusters))
+        # A wrench the jets can produce is produced exactly: both axes at once. Yaw first
+        # would cut a moment beyond the pure-yaw capacity that some surge makes possible.
+        thrust = self._redistribute(zero, tau, (0, 1))
+        if np.any(np.abs(tau - self.L @ thrust) > 1e-9):
+            thrust = self._redistribute(zero, tau, (1,))  # yaw first, then surge
+            thrust = self._redistribute(thrust, tau, (0,))  # without disturbing the yaw
         thrust = np.clip(thrust, self.lower_n, self.upper_n)
         achieved = self.L @ thrust
         return Allocation(thrust_n=thrust, achieved=achieved, unallocated=tau - achieved)
+
+    def _redistribute(
+        self, thrust: FloatArray, tau: FloatArray, axes: tuple[int, ...]
+    ) -> FloatArray:
+        """Move ``thrust`` towards ``tau`` on ``axes``, holding the other axis, within limits.
+
+        Redistributed pseudo-inverse: a jet that reaches a limit keeps it and the others
+        share what is left. A jet already at a limit from an earlier pass stays free
+        while the step moves it away from that limit.
+        """
+        free = np.ones(len(self.thrusters), dtype=bool)
+        for _ in range(len(self.thrusters)):
+            residual = np.zeros(2)
+            residual[list(axes)] = (tau - self.L @ thrust)[list(axes)]
+            L_free = self.L[:, free]
+            if np.all(np.abs(residual) < 1e-12) or np.linalg.matrix_rank(L_free) < 2:
+                break
+            step = np.zeros(len(self.thrusters))
+            step[free] = np.linalg.pinv(L_free) @ residual
+            scale = self._max_scale(thrust, step)
+            thrust = thrust + min(1.0, scale) * step
+            if scale >= 1.0:
+                break
+            free &= ~(
+                ((thrust >= self.upper_n - 1e-9) & (step > 0.0))
+                | ((thrust <= self.lower_n + 1e-9) & (step < 0.0))
+            )
+        return thrust
 
     def _max_scale(self, thrust: FloatArray, step: FloatArray) -> float:
         """Largest s >= 0 with lower <= thrust + s step <= upper."""

@@ -121,7 +121,9 @@ def _read_toml(path: Path) -> dict[str, Any]:
             return doc
     except FileNotFoundError:
         raise ConfigError(str(path), "-", "file not found") from None
-    except tomllib.TOMLDecodeError as err:
+    except OSError as err:  # a folder, no permission, ...
+        raise ConfigError(str(path), "-", f"cannot be read: {err.strerror or err}") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
         raise ConfigError(str(path), "-", f"not valid TOML: {err}") from None
 
 
@@ -166,7 +168,12 @@ def load_controller(path: str | Path) -> ControllerConfig:
     vehicle_ref = doc.get("vehicle", "vehicle.toml")
     if not isinstance(vehicle_ref, str):
         raise ConfigError(file, "vehicle", f"want a file name, got {vehicle_ref!r}")
-    vehicle = load_vehicle(path.parent / vehicle_ref)
+    vehicle_path = path.parent / vehicle_ref
+    if not vehicle_path.is_file():
+        raise ConfigError(
+            file, "vehicle", f"no vehicle file at {vehicle_path} (names are relative to this file)"
+        )
+    vehicle = load_vehicle(vehicle_path)
     mpc = from_table(MpcSettings, doc.get("mpc", {}), file, "mpc")
     adaptive = from_table(AdaptiveSettings, doc.get("adaptive", {}), file, "adaptive")
     guidance = from_table(GuidanceSettings, doc.get("guidance", {}), file, "guidance")

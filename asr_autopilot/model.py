@@ -30,7 +30,6 @@ FloatArray = npt.NDArray[np.float64]
 
 N_STATE = 5
 N_INPUT = 2
-_DIAG5 = np.diag_indices(N_STATE)
 
 
 class StateIndex(enum.IntEnum):
@@ -227,27 +226,70 @@ class DiscreteModel:
     c_d: FloatArray
 
 
+def _hold_integrals(a: float, T: float) -> tuple[float, float, float]:
+    """(phi, psi, chi): the first three repeated integrals of e^(a t) over [0, T].
+
+    phi = int_0^T e^(a s) ds, psi = int_0^T phi(t) dt, chi = int_0^T psi(t) dt; for a
+    near zero the Taylor series avoids the cancellation of the closed forms.
+    """
+    aT = a * T
+    if abs(aT) < 1e-4:
+        return (
+            T * (1.0 + aT / 2.0 + aT * aT / 6.0),
+            T * T * (0.5 + aT / 6.0 + aT * aT / 24.0),
+            T**3 * (1.0 / 6.0 + aT / 24.0 + aT * aT / 120.0),
+        )
+    phi = math.expm1(aT) / a
+    psi = (phi - T) / a
+    chi = (psi - T * T / 2.0) / a
+    return phi, psi, chi
+
+
 def discretise(
     params: ModelParams, state: FloatArray, tau: FloatArray, dt_s: float
 ) -> DiscreteModel:
     """Linearise eq. 8 about (state, tau) and discretise it at ``dt_s`` (eq. 9).
 
-    A_d = exp(A T) and B_d = int_0^T exp(A s) ds B, each to third order in T (the
-    fourth-order term is below 1e-6 relative at T = 0.05 s for this model), and
-    c_d = f_RK4(x0, tau0) - A_d x0 - B_d tau0.
+    A_d = exp(A T) and B_d = int_0^T exp(A s) ds B exactly (zero-order hold), in closed
+    form: with a_u = -(d11 + 2 X_u |u|)/M_u and a_r = -(d22 + 2 N_r |r|)/M_r the
+    linearised A is upper triangular, u and r decay as e^(a t), theta integrates r, and
+    x, y integrate u and theta, so every entry is one of the integrals of
+    :func:`_hold_integrals`. c_d = f_RK4(x0, tau0) - A_d x0 - B_d tau0 makes the one-step
+    prediction from the operating point equal the RK4 integration of the nonlinear model.
     """
-    A, B = jacobians(params, state)
+    _check(state, N_STATE, "state")
     _check(tau, N_INPUT, "tau")
+    p = params
     T = dt_s
-    AT = A * T
-    AT2 = AT @ AT
-    A_d = AT + AT2 / 2.0 + AT2 @ AT / 6.0
-    A_d[_DIAG5] += 1.0
-    S = AT * (T / 2.0) + AT2 * (T / 6.0)
-    S[_DIAG5] += T
-    B_d = S @ B
-    x_next = np.array(
-        _rk4(params, [float(v) for v in state], float(tau[0]), float(tau[1]), dt_s, 1)
+    theta, u, r = float(state[2]), float(state[3]), float(state[4])
+    c, s = math.cos(theta), math.sin(theta)
+    a_u = -(p.damping_surge_lin_n_s_m + 2.0 * p.damping_surge_quad_n_s2_m2 * abs(u)) / (
+        p.mass_surge_kg
     )
+    a_r = -(p.damping_yaw_lin_n_m_s + 2.0 * p.damping_yaw_quad_n_m_s2 * abs(r)) / (
+        p.inertia_yaw_kg_m2
+    )
+    phi_u, psi_u, _ = _hold_integrals(a_u, T)
+    phi_r, psi_r, chi_r = _hold_integrals(a_r, T)
+    A_d = np.array(
+        [
+            [1.0, 0.0, -u * s * T, c * phi_u, -u * s * psi_r],
+            [0.0, 1.0, u * c * T, s * phi_u, u * c * psi_r],
+            [0.0, 0.0, 1.0, 0.0, phi_r],
+            [0.0, 0.0, 0.0, math.exp(a_u * T), 0.0],
+            [0.0, 0.0, 0.0, 0.0, math.exp(a_r * T)],
+        ]
+    )
+    inv_m_u, inv_m_r = 1.0 / p.mass_surge_kg, 1.0 / p.inertia_yaw_kg_m2
+    B_d = np.array(
+        [
+            [c * psi_u * inv_m_u, -u * s * chi_r * inv_m_r],
+            [s * psi_u * inv_m_u, u * c * chi_r * inv_m_r],
+            [0.0, psi_r * inv_m_r],
+            [phi_u * inv_m_u, 0.0],
+            [0.0, phi_r * inv_m_r],
+        ]
+    )
+    x_next = np.array(_rk4(p, [float(v) for v in state], float(tau[0]), float(tau[1]), T, 1))
     c_d = x_next - A_d @ state - B_d @ tau
     return DiscreteModel(A_d=A_d, B_d=B_d, c_d=c_d)

@@ -75,7 +75,7 @@ class PwmMap:
         flip = np.broadcast_to(np.asarray(reversed_, dtype=bool), thrust.shape)
         thrust = np.where(np.isfinite(thrust), thrust, 0.0)
         limit = np.where(thrust >= 0.0, fwd, rev)
-        with np.errstate(divide="ignore", invalid="ignore"):
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             frac = np.where(limit > 0.0, np.abs(thrust) / limit, 0.0)
         frac = np.clip(frac, 0.0, 1.0)
         up = self._offset_us(frac, self.max_us - self.neutral_us)

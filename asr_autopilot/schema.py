@@ -72,6 +72,15 @@ def describe_range(meta: Mapping[str, Any]) -> str:
     return text
 
 
+def _describe(hint: Any, meta: Mapping[str, Any]) -> str:
+    """What a setting of type ``hint`` accepts: its range, or the kind for text and flags."""
+    if hint is bool:
+        return "true or false"
+    if hint is str and not meta.get("choices"):
+        return "a string"
+    return describe_range(meta)
+
+
 def _check_number(
     value: Any, want_int: bool, file: str, key: str, meta: Mapping[str, Any]
 ) -> float:
@@ -103,7 +112,8 @@ def _convert(value: Any, hint: Any, file: str, key: str, meta: Mapping[str, Any]
         return _check_number(value, False, file, key, meta)
     if hint is str:
         if not isinstance(value, str):
-            raise ConfigError(file, key, f"want a string ({describe_range(meta)}), got {value!r}")
+            want = f"a string ({describe_range(meta)})" if meta.get("choices") else "a string"
+            raise ConfigError(file, key, f"want {want}, got {value!r}")
         choices = meta.get("choices")
         if choices and value not in choices:
             raise ConfigError(file, key, f"{value!r} is not allowed; want {describe_range(meta)}")
@@ -146,7 +156,9 @@ def from_table(cls: type[T], table: Mapping[str, Any], file: str, section: str) 
         if name in table:
             kwargs[name] = _convert(table[name], hints[name], file, prefix + name, fld.metadata)
         elif fld.default is _MISSING and fld.default_factory is _MISSING:
-            raise ConfigError(file, prefix + name, f"missing; want {describe_range(fld.metadata)}")
+            raise ConfigError(
+                file, prefix + name, f"missing; want {_describe(hints[name], fld.metadata)}"
+            )
     try:
         return cls(**kwargs)
     except SettingError as err:

@@ -15,7 +15,10 @@ SCENARIOS = ("line-y3", "line-yx", "broken-line", "rectangle")
 def asr_sim(*args: str) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
         [sys.executable, "-m", "asr_autopilot.cli.sim", *args],
-        capture_output=True, text=True, timeout=300, check=False,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
     )
 
 
@@ -24,8 +27,14 @@ def test_every_case_prints_the_table_and_writes_json(scenario: str, tmp_path: Pa
     out = tmp_path / f"{scenario}.json"
     proc = asr_sim(scenario, "--duration", "4", "--json", str(out))
     assert proc.returncode == 0, proc.stderr
-    for label in ("cross-track RMS (whole run)", "time to converge", "control effort",
-                  "steps with an active constraint", "solver failures", "MPC step time p99"):
+    for label in (
+        "cross-track RMS (whole run)",
+        "time to converge",
+        "control effort",
+        "steps with an active constraint",
+        "solver failures",
+        "MPC step time p99",
+    ):
         assert label in proc.stdout, f"want {label!r} in the table:\n{proc.stdout}"
     doc = json.loads(out.read_text())
     assert doc["scenario"] == scenario
@@ -33,8 +42,7 @@ def test_every_case_prints_the_table_and_writes_json(scenario: str, tmp_path: Pa
     traj = doc["trajectory"]
     n = doc["metrics"]["steps"]
     assert n == 80  # 4 s at T = 0.05 s
-    for key in ("t_s", "x_m", "y_m", "theta_rad", "u_m_s", "r_rad_s", "tau", "ref_x_m",
-                "ref_y_m"):
+    for key in ("t_s", "x_m", "y_m", "theta_rad", "u_m_s", "r_rad_s", "tau", "ref_x_m", "ref_y_m"):
         assert len(traj[key]) == n, key
     assert all(len(pair) == 2 for pair in traj["tau"])
     assert traj["t_s"][1] - traj["t_s"][0] == pytest.approx(0.05)

@@ -164,10 +164,12 @@ def kkt_residuals(mpc: IncrementalMpc, z: FloatArray, y: FloatArray) -> dict[str
     return {
         "stationarity": float(np.max(np.abs(P @ z + q + A.T @ y))) / scale,
         "primal": float(max(np.max(lo - Az), np.max(Az - hi), 0.0)),
-        "complementarity_upper": float(np.max(np.abs(y[upper_active] * (hi - Az)[upper_active]),
-                                              initial=0.0)),
-        "complementarity_lower": float(np.max(np.abs(y[lower_active] * (Az - lo)[lower_active]),
-                                              initial=0.0)),
+        "complementarity_upper": float(
+            np.max(np.abs(y[upper_active] * (hi - Az)[upper_active]), initial=0.0)
+        ),
+        "complementarity_lower": float(
+            np.max(np.abs(y[lower_active] * (Az - lo)[lower_active]), initial=0.0)
+        ),
         "multiplier_on_absent_bound": float(np.max(np.abs(y[absent]), initial=0.0)),
     }
 
@@ -216,10 +218,10 @@ def test_default_tolerance_is_accurate_where_osqp_default_is_not() -> None:
         tau_prev = rng.uniform(-0.5, 0.5, 2)
         ref = line_reference(0.0, 15, east_m=1.0)
         exact = IncrementalMpc(MODEL, TIGHT).step(state, ref, tau_prev=tau_prev).tau
-        for eps in worst:
+        for eps, so_far in worst.items():
             s = dataclasses.replace(TIGHT, eps_abs=eps, eps_rel=eps, max_iter=4000)
             got = IncrementalMpc(MODEL, s).step(state, ref, tau_prev=tau_prev).tau
-            worst[eps] = max(worst[eps], float(np.max(np.abs(got - exact))))
+            worst[eps] = max(so_far, float(np.max(np.abs(got - exact))))
     assert worst[1e-6] < 1e-3, worst
     assert worst[1e-3] > 10 * worst[1e-6], worst
 
@@ -287,8 +289,13 @@ def test_bounds_hold_at_every_closed_loop_step(
     state0: tuple[float, ...], tau0: tuple[float, float], offset_m: float
 ) -> None:
     # given a random start in closed loop with tight bounds
-    s = dataclasses.replace(PAPER, tau_min=(-2.0, -0.3), tau_max=(3.0, 0.3),
-                            dtau_min=(-0.4, -0.05), dtau_max=(0.3, 0.05))
+    s = dataclasses.replace(
+        PAPER,
+        tau_min=(-2.0, -0.3),
+        tau_max=(3.0, 0.3),
+        dtau_min=(-0.4, -0.05),
+        dtau_max=(0.3, 0.05),
+    )
     mpc = IncrementalMpc(MODEL, s)
     x = np.array(state0) * np.array([3.0, 3.0, np.pi, 0.4, 0.5])
     tau_prev = np.array(tau0) * np.array([2.0, 0.3])

@@ -55,8 +55,9 @@ def test_line_y3_converges_and_holds_the_line(adaptive: bool) -> None:
     m = result.metrics
     assert m["solver_failures"] == 0
     assert m["converge_time_s"] is not None and m["converge_time_s"] < 15.0, m
-    xte = cross_track_m(result.scenario.trajectory.path, result.log.state[:, 0],
-                        result.log.state[:, 1])
+    xte = cross_track_m(
+        result.scenario.trajectory.path, result.log.state[:, 0], result.log.state[:, 1]
+    )
     last_20_s = np.abs(xte[-400:])
     assert last_20_s.max() < 1e-3, f"want < 1 mm steady error, got {last_20_s.max():.4f} m"
     assert m["cross_track_max_converged_m"] is not None
@@ -68,12 +69,15 @@ def test_line_yx_error_decays(adaptive: bool) -> None:
     # The robot starts on the line but heading north, 45 deg off: it drifts off, then
     # returns. The paper's heading weight makes the lateral mode slow with Np = 15.
     result = run("line-yx", adaptive)
-    xte = np.abs(cross_track_m(result.scenario.trajectory.path, result.log.state[:, 0],
-                               result.log.state[:, 1]))
+    xte = np.abs(
+        cross_track_m(
+            result.scenario.trajectory.path, result.log.state[:, 0], result.log.state[:, 1]
+        )
+    )
     peak = xte.max()
     assert peak < 0.25, peak
     assert xte[-1] < 0.2 * peak, f"want decay to < 20% of {peak:.3f} m, got {xte[-1]:.3f} m"
-    assert np.all(np.diff(xte[np.argmax(xte):]) < 1e-4), "error must shrink after its peak"
+    assert np.all(np.diff(xte[np.argmax(xte) :]) < 1e-4), "error must shrink after its peak"
 
 
 @pytest.mark.parametrize("adaptive", [False, True])
@@ -104,7 +108,8 @@ def test_rectangle_lap(adaptive: bool) -> None:
     assert m["converge_time_s"] is not None and m["converge_time_s"] < 10.0, m
     assert m["cross_track_rms_converged_m"] is not None
     assert m["cross_track_rms_converged_m"] < 0.36, m
-    assert m["cross_track_max_m"] < 0.65, m
+    whole_max = m["cross_track_max_m"]
+    assert whole_max is not None and whole_max < 0.65, m
 
 
 @pytest.mark.parametrize("name", ["line-y3", "line-yx", "broken-line", "rectangle"])
@@ -119,8 +124,11 @@ def test_adaptive_q_tracks_better_than_fixed(name: str) -> None:
 def test_thruster_actuator_respects_the_jets() -> None:
     # With the real vehicle's settings the wrench goes through allocation and PWM.
     config = load_controller(preset_path("asr"))
-    scenario = make_scenario("rectangle", speed_m_s=config.guidance.cruise_speed_m_s,
-                             corner_radius_m=config.guidance.corner_radius_m)
+    scenario = make_scenario(
+        "rectangle",
+        speed_m_s=config.guidance.cruise_speed_m_s,
+        corner_radius_m=config.guidance.corner_radius_m,
+    )
     result = simulate(config, scenario, duration_s=30.0)
     tau = result.log.tau
     assert np.all(tau >= np.array(config.mpc.tau_min) - 1e-9)

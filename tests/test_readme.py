@@ -25,6 +25,4 @@ def test_readme_starts_with_the_two_fresh_machine_commands() -> None:
 def test_ci_runs_the_readme_test_command_verbatim() -> None:
     ci = (ROOT / ".ci" / "run").read_text()
     tests = readme_commands()[1]
-    assert tests in ci.splitlines(), (
-        f"want .ci/run to run the README's test command {tests!r}"
-    )
+    assert tests in ci.splitlines(), f"want .ci/run to run the README's test command {tests!r}"

@@ -18,6 +18,7 @@ ratio; ``--json`` prints {"median_us", "p99_us", "baseline_median_us", "ratio",
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import sys
@@ -35,8 +36,10 @@ from asr_autopilot.scenarios import make_scenario
 
 FloatArray = npt.NDArray[np.float64]
 
-#: The two controllers' first moves may differ by the solvers' tolerance, no more (N).
-AGREEMENT_N = 1e-3
+#: The two controllers' commands may differ by the solvers' tolerance, no more (N). At
+#: eps = 1e-6 one warm-started and one cold-started solve differ by up to 1.7e-3 N
+#: (0.04% of the 4 N bound); solved to 1e-10 they agree to 1e-8 N (``--eps 1e-10``).
+AGREEMENT_N = 5e-3
 
 
 class TextbookMpc:
@@ -119,8 +122,10 @@ class TextbookMpc:
                 rows.append(r)
                 lo.append(s.tau_min[b] - tau_prev[b])
                 hi.append(s.tau_max[b] - tau_prev[b])
-        limits = ((3, s.surge_min_m_s, s.surge_max_m_s),
-                  (4, -s.yaw_rate_max_rad_s, s.yaw_rate_max_rad_s))
+        limits = (
+            (3, s.surge_min_m_s, s.surge_max_m_s),
+            (4, -s.yaw_rate_max_rad_s, s.yaw_rate_max_rad_s),
+        )
         for i in range(np_):  # soft speed limits at every step
             for idx, vmin, vmax in limits:
                 r = np.zeros(nv)
@@ -142,9 +147,16 @@ class TextbookMpc:
         hi.append(osqp.constant("OSQP_INFTY"))
         solver = osqp.OSQP()
         solver.setup(
-            sp.csc_matrix(np.triu(P)), q, sp.csc_matrix(np.array(rows)), np.array(lo),
-            np.array(hi), verbose=False, eps_abs=s.eps_abs, eps_rel=s.eps_rel,
-            max_iter=s.max_iter, polishing=False,
+            sp.csc_matrix(np.triu(P)),
+            q,
+            sp.csc_matrix(np.array(rows)),
+            np.array(lo),
+            np.array(hi),
+            verbose=False,
+            eps_abs=s.eps_abs,
+            eps_rel=s.eps_rel,
+            max_iter=s.max_iter,
+            polishing=False,
         )
         res = solver.solve(raise_error=False)
         if res.info.status_val != osqp.SolverStatus.OSQP_SOLVED:
@@ -158,7 +170,8 @@ def closed_loop_inputs(
 ) -> tuple[list[FloatArray], list[FloatArray], list[FloatArray], list[float], list[FloatArray]]:
     """Run the fast MPC in closed loop; return its inputs, step times and commands."""
     scenario = make_scenario(
-        "rectangle", speed_m_s=config.guidance.cruise_speed_m_s,
+        "rectangle",
+        speed_m_s=config.guidance.cruise_speed_m_s,
         corner_radius_m=config.guidance.corner_radius_m,
     )
     model, s = config.vehicle.model, config.mpc
@@ -183,11 +196,33 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point; see the module docstring."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0] if __doc__ else None)
     parser.add_argument("--steps", type=int, default=1500, help="closed-loop steps to time")
-    parser.add_argument("--baseline-steps", type=int, default=300,
-                        help="steps (the first ones of the same run) to time the baseline on")
+    parser.add_argument(
+        "--baseline-steps",
+        type=int,
+        default=300,
+        help="steps (the first ones of the same run) to time the baseline on",
+    )
     parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument(
+        "--eps",
+        type=float,
+        default=None,
+        help="OSQP eps_abs = eps_rel for both controllers (default: preset)",
+    )
+    parser.add_argument(
+        "--agree",
+        type=float,
+        default=AGREEMENT_N,
+        metavar="N",
+        help=f"largest allowed command difference (default {AGREEMENT_N} N)",
+    )
     args = parser.parse_args(argv)
     config = load_controller(preset_path("paper"))
+    if args.eps is not None:
+        mpc = dataclasses.replace(
+            config.mpc, eps_abs=args.eps, eps_rel=args.eps, max_iter=1_000_000
+        )
+        config = dataclasses.replace(config, mpc=mpc)
     states, refs, prevs, times, taus = closed_loop_inputs(config, args.steps)
     baseline = TextbookMpc(config.vehicle.model, config.mpc)
     base_times = []
@@ -209,16 +244,22 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         print(json.dumps(report))
     else:
-        print(f"MPC step, Np = {config.mpc.prediction_horizon}, Nc = {config.mpc.control_horizon}"
-              f", {len(us)} closed-loop steps of the rectangle (paper preset)")
-        print(f"  asr_autopilot IncrementalMpc: median {report['median_us']:8.0f} us,"
-              f" p99 {report['p99_us']:8.0f} us")
-        print(f"  textbook port (loops, setup every step): median "
-              f"{report['baseline_median_us']:8.0f} us over {len(base_us)} steps")
+        print(
+            f"MPC step, Np = {config.mpc.prediction_horizon}, Nc = {config.mpc.control_horizon}"
+            f", {len(us)} closed-loop steps of the rectangle (paper preset)"
+        )
+        print(
+            f"  asr_autopilot IncrementalMpc: median {report['median_us']:8.0f} us,"
+            f" p99 {report['p99_us']:8.0f} us"
+        )
+        print(
+            f"  textbook port (loops, setup every step): median "
+            f"{report['baseline_median_us']:8.0f} us over {len(base_us)} steps"
+        )
         print(f"  ratio (baseline / ours, medians): {report['ratio']:.1f}x")
         print(f"  largest difference of the two commands: {worst:.2e} N")
-    if worst > AGREEMENT_N:
-        print(f"the controllers disagree by {worst:.3g} > {AGREEMENT_N} N", file=sys.stderr)
+    if worst > args.agree:
+        print(f"the controllers disagree by {worst:.3g} > {args.agree} N", file=sys.stderr)
         return 1
     return 0
 
