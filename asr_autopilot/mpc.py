@@ -250,9 +250,9 @@ class IncrementalMpc:
         self.n_du = self.nc * N_INPUT
         self.n_var = self.n_du + 1
         self.q_fixed = np.asarray(s.q_weights, dtype=np.float64)[self.out_idx]
-        self._q_fixed_bar = np.tile(self.q_fixed, self.np_)
+        self._q_fixed_bar2 = np.tile(2.0 * self.q_fixed, self.np_)
         self.r_bar = np.tile(np.asarray(s.r_weights, dtype=np.float64), self.nc)
-        self._r_diag = np.diag(self.r_bar)
+        self._r_diag2 = np.diag(2.0 * self.r_bar)
         self.tau_min = np.asarray(s.tau_min, dtype=np.float64)
         self.tau_max = np.asarray(s.tau_max, dtype=np.float64)
         self.dtau_min = np.asarray(s.dtau_min, dtype=np.float64)
@@ -314,9 +314,13 @@ class IncrementalMpc:
         mask[self._row_speed_lo, :n_du] = speed_mask
         self._A_dense = A
         self._A_mask_t = mask.T.copy()
+        # Flat (row-major) positions of the pattern's entries in CSC order: column by
+        # column, rows ascending, which is the order OSQP stores Px and Ax in.
+        self._A_csc_order = self._csc_order(mask)
         self._P_mask_t = np.triu(np.ones((self.n_var, self.n_var), dtype=bool)).T.copy()
         self._P_mask_t[n_du, :n_du] = False  # no H-eps coupling
         self._P_mask_t[:n_du, n_du] = False
+        self._P_csc_order = self._csc_order(self._P_mask_t.T)
         self._P_dense = np.zeros((self.n_var, self.n_var))
         self._q_lin = np.zeros(self.n_var)
         self._l = np.full(self.n_con, -_INF)
@@ -344,6 +348,12 @@ class IncrementalMpc:
         mask4 = blocks[self._toeplitz_idx[self._speed_steps]]  # (steps, Nc, 2, 2)
         mask: npt.NDArray[np.bool_] = mask4.transpose(0, 2, 1, 3).reshape(-1, self.n_du)
         return mask
+
+    @staticmethod
+    def _csc_order(mask: npt.NDArray[np.bool_]) -> npt.NDArray[np.intp]:
+        cols, rows = np.nonzero(mask.T)
+        order: npt.NDArray[np.intp] = rows * mask.shape[1] + cols
+        return order
 
     @staticmethod
     def _csc(dense: FloatArray, mask_t: npt.NDArray[np.bool_]) -> sp.csc_matrix:
@@ -406,8 +416,16 @@ class IncrementalMpc:
         W[0, :N_STATE, N_INPUT] = state
         W[0, N_STATE:, N_INPUT] = tau_prev
         W[0, :N_STATE, N_INPUT + 1] = dm.c_d
-        for i in range(self.np_):
-            np.matmul(A_aug, W[i], out=W[i + 1])
+        # Doubling: W[n:2n] = A~^n W[0:n], so Np + 1 entries take log2(Np + 1) batched
+        # products and as many squarings instead of Np separate products.
+        power = A_aug
+        n = 1
+        while n <= self.np_:
+            m = min(n, self.np_ + 1 - n)
+            np.matmul(power, W[:m], out=W[n : n + m])
+            n += m
+            if n <= self.np_:
+                power = power @ power
         drift = np.cumsum(W[: self.np_, :N_STATE, N_INPUT + 1], axis=0)
         x_free = W[1:, :N_STATE, N_INPUT] + drift
         blocks = self._blocks
@@ -462,19 +480,16 @@ class IncrementalMpc:
         if self.adaptive.enabled:
             err_pred = (err_free + theta_out @ self._z_warm[:n_du]).reshape(self.np_, self.ny)
             q = adaptive_weights(err_pred, self.adaptive, self.out_idx)
-            q_bar = np.tile(q, self.np_)
+            q_bar2 = np.tile(2.0 * q, self.np_)
         else:
-            q, q_bar = self.q_fixed, self._q_fixed_bar
+            q, q_bar2 = self.q_fixed, self._q_fixed_bar2
 
         # eqs. 12-13 in OSQP's 1/2 z'Pz + q'z form: P = 2 H, q = 2 Theta' Qbar E.
-        weighted = theta_out.T * q_bar
+        weighted2 = theta_out.T * q_bar2  # 2 Theta' Qbar
         P = self._P_dense
-        np.matmul(weighted, theta_out, out=P[:n_du, :n_du])
-        P[:n_du, :n_du] += self._r_diag
-        P[:n_du, :n_du] *= 2.0
-        lin = self._q_lin
-        np.matmul(weighted, err_free, out=lin[:n_du])
-        lin[:n_du] *= 2.0
+        np.matmul(weighted2, theta_out, out=P[:n_du, :n_du])
+        P[:n_du, :n_du] += self._r_diag2
+        np.matmul(weighted2, err_free, out=self._q_lin[:n_du])
 
         speed_theta = theta_full[self._speed_state_rows]
         speed_free = x_free.ravel()[self._speed_state_rows]
@@ -487,7 +502,11 @@ class IncrementalMpc:
         np.subtract(self._speed_min_bar, speed_free, out=self._l[self._row_speed_lo])
 
         self._solver.update(
-            Px=P.T[self._P_mask_t], Ax=A.T[self._A_mask_t], q=lin, l=self._l, u=self._u
+            Px=P.take(self._P_csc_order),
+            Ax=A.take(self._A_csc_order),
+            q=self._q_lin,
+            l=self._l,
+            u=self._u,
         )
         self._solver.warm_start(x=self._z_warm)
         t0 = time.perf_counter()
