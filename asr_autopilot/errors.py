@@ -17,7 +17,7 @@ class ConfigError(AsrError, ValueError):
         self.file = file
         self.key = key
         self.problem = problem
-        super().__init__(f"{file}: {key}: {problem}")
+        super().__init__(f"{file}: {problem}" if key == "-" else f"{file}: {key}: {problem}")
 
 
 class DimensionError(AsrError, ValueError):

@@ -66,6 +66,12 @@ def compute_metrics(log: RunLog, path: Path, dt_s: float) -> dict[str, float | i
     heading_err = np.asarray(angle_diff(log.state[:, 2], log.reference[:, 2]))
     inside = np.flatnonzero(np.abs(xte) < CONVERGED_M)
     k0 = int(inside[0]) if inside.size else None
+    outside = np.flatnonzero(np.abs(xte) >= CONVERGED_M)
+    settle_s: float | None = None  # from the last entry into the band, if it stays
+    if inside.size and not outside.size:
+        settle_s = float(log.t_s[0])
+    elif inside.size and outside[-1] + 1 < len(log.t_s):
+        settle_s = float(log.t_s[outside[-1] + 1])
     after = slice(k0, None) if k0 is not None else slice(0, 0)
     step_us = log.step_time_s * 1e6
     return {
@@ -73,6 +79,7 @@ def compute_metrics(log: RunLog, path: Path, dt_s: float) -> dict[str, float | i
         "cross_track_rms_m": _rms(xte),
         "cross_track_max_m": _max_abs(xte),
         "converge_time_s": float(log.t_s[k0]) if k0 is not None else None,
+        "settle_time_s": settle_s,
         "cross_track_rms_converged_m": _rms(xte[after]) if k0 is not None else None,
         "cross_track_max_converged_m": _max_abs(xte[after]) if k0 is not None else None,
         "heading_rms_rad": _rms(heading_err),
@@ -91,7 +98,8 @@ _LABELS = {
     "steps": ("control steps", "", "{:d}"),
     "cross_track_rms_m": ("cross-track RMS (whole run)", "m", "{:.4f}"),
     "cross_track_max_m": ("cross-track max (whole run)", "m", "{:.4f}"),
-    "converge_time_s": (f"time to converge (< {CONVERGED_M} m)", "s", "{:.2f}"),
+    "converge_time_s": (f"time to converge (first < {CONVERGED_M} m)", "s", "{:.2f}"),
+    "settle_time_s": (f"settling time (< {CONVERGED_M} m from then on)", "s", "{:.2f}"),
     "cross_track_rms_converged_m": ("cross-track RMS after converging", "m", "{:.4f}"),
     "cross_track_max_converged_m": ("cross-track max after converging", "m", "{:.4f}"),
     "heading_rms_rad": ("heading error RMS (whole run)", "rad", "{:.4f}"),

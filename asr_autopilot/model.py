@@ -121,6 +121,8 @@ JACOBIAN_PATTERN_A = np.array(
     dtype=bool,
 )
 JACOBIAN_PATTERN_B = np.array([[0, 0], [0, 0], [0, 0], [1, 0], [0, 1]], dtype=bool)
+JACOBIAN_PATTERN_A.setflags(write=False)
+JACOBIAN_PATTERN_B.setflags(write=False)
 
 
 def _derivative(

@@ -58,7 +58,7 @@ FloatArray = npt.NDArray[np.float64]
 
 _N_AUG = N_STATE + N_INPUT
 _SPEED_ROWS = (StateIndex.SURGE, StateIndex.YAW_RATE)
-_SPEED_ROWS_LIST = [int(i) for i in _SPEED_ROWS]
+_SPEED_ROWS_LIST = tuple(int(i) for i in _SPEED_ROWS)
 #: OSQP's infinity: bounds beyond it are treated as absent.
 _INF = 1e30
 #: A constraint whose dual is larger than this (in cost units per constraint unit) is active.
@@ -176,6 +176,12 @@ class MpcSettings:
         for i, name in enumerate(("F_u", "F_r")):
             if not self.tau_min[i] < self.tau_max[i]:
                 raise SettingError("tau_min", f"want tau_min < tau_max for {name}")
+            # The fallback ramps to zero wrench: zero must be a command the box allows,
+            # and the wrench must be able to move both ways.
+            if not self.tau_min[i] <= 0.0 <= self.tau_max[i]:
+                raise SettingError("tau_min", f"want tau_min <= 0 <= tau_max for {name}")
+            if not self.dtau_min[i] < 0.0 < self.dtau_max[i]:
+                raise SettingError("dtau_min", f"want dtau_min < 0 < dtau_max for {name}")
         if not self.surge_min_m_s < self.surge_max_m_s:
             raise SettingError("surge_min_m_s", "want surge_min_m_s < surge_max_m_s")
 
@@ -395,6 +401,7 @@ class IncrementalMpc:
         self._z_warm = np.zeros(self.n_var)
         self._q_lin[:] = 0.0
         self._last_z = np.zeros(self.n_var)
+        self._q_last = self.q_fixed
         self._last_y = np.zeros(self.n_con)
 
     # --------------------------------------------------------------- one step
@@ -522,6 +529,7 @@ class IncrementalMpc:
         tau = self._clip_command(tau0 + plan[0], tau0)
         y = np.asarray(res.y, dtype=np.float64)
         self._last_z, self._last_y = z, y
+        self._q_last = q
         active_input = bool(np.abs(y[: 2 * n_du]).max() > _ACTIVE_DUAL)
         slack = float(max(z[n_du], 0.0))
         predicted = x_free + (theta_full @ du).reshape(self.np_, N_STATE)
@@ -585,7 +593,7 @@ class IncrementalMpc:
             iterations=iterations,
             solve_time_s=wall_s,
             slack=0.0,
-            q_weights=self.q_fixed,
+            q_weights=self._q_last,
             predicted_states=np.full((self.np_, N_STATE), np.nan),
             delta_plan=np.zeros((self.nc, N_INPUT)),
             active_input_bound=False,

@@ -73,5 +73,11 @@ def test_bad_config_is_one_clear_line(tmp_path: Path) -> None:
 def test_unknown_scenario_and_bad_duration_are_refused() -> None:
     proc = asr_sim("circle")
     assert proc.returncode == 2 and "invalid choice" in proc.stderr
-    proc = asr_sim("line-y3", "--duration", "-1")
-    assert proc.returncode == 2 and "--duration must be positive" in proc.stderr
+    for bad in ("-1", "0", "inf", "nan", "1e9"):
+        proc = asr_sim("line-y3", "--duration", bad)
+        assert proc.returncode == 2 and "--duration must be in" in proc.stderr, bad
+    proc = asr_sim("line-y3", "--duration", "0.01")
+    assert proc.returncode == 2 and "at least one control period" in proc.stderr
+    proc = asr_sim("line-y3", "--duration", "1", "--json", "/nonexistent/dir/x.json")
+    assert proc.returncode == 2 and "cannot write" in proc.stderr
+    assert "Traceback" not in proc.stderr

@@ -222,7 +222,7 @@ def test_default_tolerance_is_accurate_where_osqp_default_is_not() -> None:
             s = dataclasses.replace(TIGHT, eps_abs=eps, eps_rel=eps, max_iter=4000)
             got = IncrementalMpc(MODEL, s).step(state, ref, tau_prev=tau_prev).tau
             worst[eps] = max(so_far, float(np.max(np.abs(got - exact))))
-    assert worst[1e-6] < 1e-3, worst
+    assert worst[1e-6] < 5e-4, worst  # measured 1.9e-4 N over these 30 cases
     assert worst[1e-3] > 10 * worst[1e-6], worst
 
 

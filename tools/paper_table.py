@@ -41,7 +41,8 @@ def main() -> None:
         for adaptive in (False, True):
             config = base.with_adaptive(adaptive)
             scenario = make_scenario(
-                name, speed_m_s=config.guidance.cruise_speed_m_s,
+                name,
+                speed_m_s=config.guidance.cruise_speed_m_s,
                 corner_radius_m=config.guidance.corner_radius_m,
             )
             m = simulate(config, scenario).metrics

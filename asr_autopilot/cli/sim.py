@@ -15,6 +15,9 @@ from asr_autopilot.offline import SimResult, simulate
 from asr_autopilot.scenarios import SCENARIO_NAMES, make_scenario
 from asr_autopilot.schema import to_table
 
+#: Longest run asr-sim accepts (s of simulated time): 10 h, 720 000 control steps.
+MAX_DURATION_S = 36000.0
+
 
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
@@ -28,6 +31,7 @@ def _parser() -> argparse.ArgumentParser:
         "--config",
         type=Path,
         default=None,
+        metavar="FILE",
         help="controller TOML file (default: the paper preset, config/paper.toml)",
     )
     p.add_argument(
@@ -80,26 +84,38 @@ def result_to_json(result: SimResult) -> dict[str, Any]:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``asr-sim``."""
     args = _parser().parse_args(argv)
-    if args.duration is not None and not args.duration > 0.0:
-        print("asr-sim: --duration must be positive", file=sys.stderr)
+    if args.duration is not None and not 0.0 < args.duration <= MAX_DURATION_S:
+        print(f"asr-sim: --duration must be in (0, {MAX_DURATION_S:g}] s", file=sys.stderr)
         return 2
     try:
         config = load_controller(args.config or preset_path("paper"))
+        if args.duration is not None and args.duration < config.mpc.dt_s:
+            raise ValueError(
+                f"--duration must be at least one control period, {config.mpc.dt_s:g} s"
+            )
         config = config.with_adaptive(args.adaptive or config.adaptive.enabled)
         scenario = make_scenario(
             args.scenario,
             speed_m_s=config.guidance.cruise_speed_m_s,
             corner_radius_m=config.guidance.corner_radius_m,
         )
-        result = simulate(config, scenario, args.duration)
     except (AsrError, ValueError) as err:
         print(f"asr-sim: {err}", file=sys.stderr)
         return 2
+    json_out = None
+    if args.json is not None:
+        try:  # fail before the run, not after it
+            json_out = args.json.open("w", encoding="utf-8")
+        except OSError as err:
+            print(f"asr-sim: cannot write {args.json}: {err.strerror}", file=sys.stderr)
+            return 2
+    result = simulate(config, scenario, args.duration)
     q_mode = "adaptive Q" if config.adaptive.enabled else "fixed Q"
     title = f"{scenario.name}: {scenario.description}\n[{config.source}, {q_mode}]"
     print(format_table(result.metrics, title))
-    if args.json is not None:
-        args.json.write_text(json.dumps(result_to_json(result), indent=1))
+    if json_out is not None:
+        with json_out:
+            json.dump(result_to_json(result), json_out, indent=1)
         print(f"wrote {args.json}")
     return 0
 

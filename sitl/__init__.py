@@ -1,0 +1,1 @@
+"""The simulated robot (SITL): plant physics, sensor models and their settings."""

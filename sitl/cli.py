@@ -1,0 +1,119 @@
+"""``asr-sitl``: the simulated robot as a process speaking MAVLink like its I/O board."""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+from pathlib import Path
+from types import FrameType
+
+from asr_autopilot.config import config_dir
+from asr_autopilot.errors import AsrError
+from sitl.link import MavlinkEndpoint
+from sitl.server import SitlServer
+from sitl.settings import load_profile, load_sitl
+from sitl.truth import TruthWriter
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="asr-sitl",
+        description="Simulated amphibious spherical robot: 3-DOF plant, sensors and "
+        "thrusters over MAVLink (see the README for the lockstep handshake).",
+    )
+    p.add_argument(
+        "--listen",
+        required=True,
+        metavar="URL",
+        help="pymavlink connection to serve, e.g. udpin:127.0.0.1:14560",
+    )
+    p.add_argument(
+        "--profile", default="pool", help="sensor profile: pool, gps, or a TOML file (default pool)"
+    )
+    p.add_argument(
+        "--config", type=Path, default=None, help="SITL TOML file (default config/sitl.toml)"
+    )
+    mode = p.add_mutually_exclusive_group()
+    mode.add_argument(
+        "--lockstep", action="store_true", help="advance only as fast as the peer echoes TIMESYNC"
+    )
+    mode.add_argument(
+        "--speedup", type=float, default=1.0, metavar="N", help="real-time factor (default 1)"
+    )
+    p.add_argument("--seed", type=int, default=0, help="sensor noise seed (default 0)")
+    p.add_argument(
+        "--truth",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="write the true state of every physics step to FILE (.csv or .npz)",
+    )
+    p.add_argument("--system-id", type=int, default=1, help="MAVLink system id (default 1)")
+    p.add_argument(
+        "--duration",
+        type=float,
+        default=None,
+        metavar="S",
+        help="stop after S simulated seconds (default: run until signalled)",
+    )
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``asr-sitl``."""
+    args = _parser().parse_args(argv)
+    if not args.speedup > 0.0:
+        print("asr-sitl: --speedup must be positive", file=sys.stderr)
+        return 2
+    if not 1 <= args.system_id <= 255:
+        print("asr-sitl: --system-id must be in [1, 255]", file=sys.stderr)
+        return 2
+    try:
+        config = load_sitl(args.config or config_dir() / "sitl.toml")
+        profile = load_profile(args.profile)
+    except (AsrError, ValueError) as err:
+        print(f"asr-sitl: {err}", file=sys.stderr)
+        return 2
+    try:
+        link = MavlinkEndpoint(args.listen, system_id=args.system_id, component_id=1)
+    except OSError as err:
+        print(f"asr-sitl: cannot open {args.listen}: {err.strerror or err}", file=sys.stderr)
+        return 2
+    truth = None
+    try:
+        server = SitlServer(
+            config,
+            profile,
+            link,
+            seed=args.seed,
+            lockstep=args.lockstep,
+            speedup=args.speedup,
+            system_id=args.system_id,
+        )
+        if args.truth is not None:
+            truth = TruthWriter(args.truth, server.plant.TRUTH_COLUMNS)
+            server.truth = truth
+    except (OSError, ValueError) as err:
+        link.close()
+        print(f"asr-sitl: {err}", file=sys.stderr)
+        return 2
+
+    stop = {"requested": False}
+
+    def request_stop(signum: int, _frame: FrameType | None) -> None:
+        stop["requested"] = True
+
+    signal.signal(signal.SIGINT, request_stop)
+    signal.signal(signal.SIGTERM, request_stop)
+    try:
+        server.run(lambda: stop["requested"], duration_s=args.duration)
+    finally:
+        if truth is not None:
+            truth.close()
+        link.close()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,130 @@
+"""The SITL's MAVLink endpoint: the only module of ``sitl/`` that touches pymavlink.
+
+One :class:`MavlinkEndpoint` owns one pymavlink connection (and with it pymavlink's
+module-level dialect state). Messages go out by name with keyword fields; messages
+come in as (type, fields) pairs, with undecodable bytes counted, never raised.
+"""
+
+from __future__ import annotations
+
+import os
+import select
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from typing import Any
+
+os.environ.setdefault("MAVLINK20", "1")  # before pymavlink is imported: MAVLink 2 framing
+
+from pymavlink import mavutil
+
+
+@dataclass
+class LinkStats:
+    """What arrived on the link."""
+
+    messages: int = 0
+    bad_data: int = 0
+    """Frames that failed to decode (bad CRC, truncated, unknown id, garbage bytes)."""
+
+
+class Incoming:
+    """One decoded message: its type name, sender and (decoded on first use) fields."""
+
+    __slots__ = ("_fields", "_msg", "src_component", "src_system", "type")
+
+    def __init__(self, msg: Any) -> None:
+        self._msg = msg
+        self.type: str = msg.get_type()
+        self.src_system: int = msg.get_srcSystem()
+        self.src_component: int = msg.get_srcComponent()
+        self._fields: dict[str, Any] | None = None
+
+    @property
+    def fields(self) -> dict[str, Any]:
+        """The message's fields by name (``to_dict`` is costly: only when asked)."""
+        if self._fields is None:
+            self._fields = dict(self._msg.to_dict())
+        return self._fields
+
+
+class _Cork:
+    """Collects the bytes pymavlink writes, to send them as one datagram."""
+
+    def __init__(self) -> None:
+        self.parts: list[bytes] = []
+
+    def write(self, buf: bytes) -> None:
+        self.parts.append(bytes(buf))
+
+
+class MavlinkEndpoint:
+    """A pymavlink connection, e.g. ``udpin:127.0.0.1:14560``, speaking MAVLink 2."""
+
+    def __init__(self, url: str, system_id: int, component_id: int) -> None:
+        self._conn: Any = mavutil.mavlink_connection(
+            url, source_system=system_id, source_component=component_id, autoreconnect=True
+        )
+        self.url = url
+        self.stats = LinkStats()
+
+    def fileno(self) -> int:
+        """Descriptor to wait on for incoming data."""
+        return int(self._conn.fd) if self._conn.fd is not None else int(self._conn.port.fileno())
+
+    @property
+    def peer_known(self) -> bool:
+        """Somebody has talked to us, so there is an address to send to (udpin)."""
+        if getattr(self._conn, "udp_server", False):
+            return bool(self._conn.clients)
+        return True
+
+    def wait(self, timeout_s: float) -> bool:
+        """Block until data is readable or ``timeout_s`` passes; True if readable."""
+        readable, _, _ = select.select([self.fileno()], [], [], max(0.0, timeout_s))
+        return bool(readable)
+
+    def receive(self) -> list[Incoming]:
+        """Every message that has arrived, decoded; never blocks."""
+        out: list[Incoming] = []
+        while True:
+            try:
+                msg = self._conn.recv_msg()
+            except Exception:  # pymavlink raises on some malformed frames
+                self.stats.bad_data += 1
+                continue
+            if msg is None:
+                return out
+            kind = msg.get_type()
+            if kind == "BAD_DATA":
+                self.stats.bad_data += 1
+                continue
+            self.stats.messages += 1
+            out.append(Incoming(msg))
+
+    def send(self, name: str, **fields: Any) -> None:
+        """Send message ``name`` (e.g. ``"scaled_imu"``) with its fields by keyword."""
+        if not self.peer_known:
+            return
+        getattr(self._conn.mav, f"{name}_send")(**fields)
+
+    @contextmanager
+    def batch(self) -> Iterator[None]:
+        """Send everything sent inside the block as one write (one UDP datagram).
+
+        pymavlink still frames, numbers and (when signing) signs every message; only
+        the writes are joined, which saves a system call per message on both sides.
+        """
+        mav = self._conn.mav
+        cork = _Cork()
+        mav.file = cork
+        try:
+            yield
+        finally:
+            mav.file = self._conn
+            if cork.parts and self.peer_known:
+                self._conn.write(b"".join(cork.parts))
+
+    def close(self) -> None:
+        """Release the socket or port."""
+        self._conn.close()

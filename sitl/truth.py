@@ -1,0 +1,87 @@
+"""Ground truth of every physics step, written to ``.csv`` or ``.npz``.
+
+CSV is streamed: a comment line with the units, a header of column names, then one
+row per physics step, flushed every frame, so the file is complete up to the last
+frame even if the process is killed and readable while the simulation runs (tests
+read the current truth this way). NPZ is written when the writer closes (normal exit,
+SIGINT or SIGTERM): one array per column plus ``units``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import TextIO
+
+import numpy as np
+import numpy.typing as npt
+
+
+class TruthWriter:
+    """Append-only truth log with named columns and units."""
+
+    def __init__(self, path: str | Path, columns: Sequence[tuple[str, str]]) -> None:
+        self.path = Path(path)
+        self.columns = tuple(columns)
+        suffix = self.path.suffix.lower()
+        if suffix not in (".csv", ".npz"):
+            raise ValueError(f"truth file {self.path}: want a .csv or .npz name")
+        self._csv: TextIO | None = None
+        self._rows: list[tuple[float, ...]] = []
+        if suffix == ".csv":
+            self._csv = self.path.open("w", encoding="ascii", newline="\n")
+            units = ", ".join(f"{name} [{unit}]" for name, unit in self.columns)
+            self._csv.write(f"# asr-sitl ground truth, one row per physics step; {units}\n")
+            self._csv.write(",".join(name for name, _ in self.columns) + "\n")
+            self._csv.flush()
+        self.rows_written = 0
+
+    def write(self, row: Sequence[float]) -> None:
+        """Record one physics step."""
+        if len(row) != len(self.columns):
+            raise ValueError(f"truth row has {len(row)} values for {len(self.columns)} columns")
+        if self._csv is not None:
+            self._csv.write(",".join(repr(float(v)) for v in row) + "\n")
+        else:
+            self._rows.append(tuple(float(v) for v in row))
+        self.rows_written += 1
+
+    def flush(self) -> None:
+        """Make everything written so far visible to readers (CSV only)."""
+        if self._csv is not None:
+            self._csv.flush()
+
+    def close(self) -> None:
+        """Finish the file; safe to call twice."""
+        if self._csv is not None:
+            self._csv.close()
+            self._csv = None
+            return
+        if self.path.suffix.lower() == ".npz" and self._rows is not None:
+            data = np.array(self._rows, dtype=np.float64).reshape(-1, len(self.columns))
+            arrays: dict[str, npt.NDArray[np.generic]] = {
+                name: data[:, i] for i, (name, _) in enumerate(self.columns)
+            }
+            arrays["units"] = np.array([unit for _, unit in self.columns])
+            tmp = self.path.with_name(self.path.name + ".tmp.npz")
+            np.savez(tmp, **arrays)  # type: ignore[arg-type]
+            tmp.replace(self.path)
+            self._rows = []
+
+
+def read_truth(path: str | Path) -> dict[str, npt.NDArray[np.float64]]:
+    """Columns of a truth file (.csv or .npz) by name; the units are in the names."""
+    path = Path(path)
+    if path.suffix.lower() == ".npz":
+        with np.load(path) as data:
+            return {k: np.asarray(data[k], dtype=np.float64) for k in data.files if k != "units"}
+    text = path.read_text(encoding="ascii")
+    lines = text.splitlines()
+    if text and not text.endswith("\n"):
+        lines = lines[:-1]  # a reader may race the writer: only complete lines count
+    header = next(line for line in lines if not line.startswith("#"))
+    names = header.split(",")
+    rows = [ln.split(",") for ln in lines[lines.index(header) + 1 :]]
+    values = [[float(v) for v in r] for r in rows if len(r) == len(names)]
+    table = np.array(values, dtype=np.float64).reshape(-1, len(names))
+    return {name: table[:, i] for i, name in enumerate(names)}

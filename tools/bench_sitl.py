@@ -1,0 +1,77 @@
+#!/usr/bin/env python3
+"""How much faster than real time asr-sitl runs in lockstep with a minimal client.
+
+    python tools/bench_sitl.py [--sim-seconds S] [--json]
+
+Starts ``asr-sitl --lockstep`` as a process on a free 127.0.0.1 port and answers every
+handshake with :class:`sitl.client.SitlClient` (an override and the TIMESYNC echo,
+nothing else), for S simulated seconds. The ratio printed is simulated time over wall
+time, both measured in this process from the first to the last handshake; ``--json``
+prints {"sim_s", "wall_s", "realtime_factor", "handshakes_per_s"}.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import socket
+import subprocess
+import sys
+import time
+
+from sitl.client import SitlClient
+
+
+def _free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point; see the module docstring."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0] if __doc__ else None)
+    parser.add_argument("--sim-seconds", type=float, default=60.0)
+    parser.add_argument("--json", action="store_true")
+    args = parser.parse_args(argv)
+    port = _free_port()
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "sitl.cli", "--listen", f"udpin:127.0.0.1:{port}", "--lockstep"],
+    )
+    client = SitlClient(f"udpout:127.0.0.1:{port}")
+    try:
+        client.lockstep(0.1, lambda _t: [1500] * 4)  # connected and locked
+        counted = {"n": 0}
+
+        def pulses(_t: float) -> list[int]:
+            counted["n"] += 1
+            return [1600, 1600, 1500, 1500]
+
+        t0_sim = client.sim_time_ns / 1e9
+        t0 = time.perf_counter()
+        client.lockstep(t0_sim + args.sim_seconds, pulses, keep_types=frozenset())
+        wall = time.perf_counter() - t0
+        sim = client.sim_time_ns / 1e9 - t0_sim
+    finally:
+        client.close()
+        proc.terminate()
+        proc.wait(timeout=10)
+    report = {
+        "sim_s": sim,
+        "wall_s": wall,
+        "realtime_factor": sim / wall,
+        "handshakes_per_s": counted["n"] / wall,
+    }
+    if args.json:
+        print(json.dumps(report))
+    else:
+        print(f"asr-sitl lockstep, minimal client: {sim:.1f} s simulated in {wall:.2f} s wall")
+        print(
+            f"  real-time factor: {report['realtime_factor']:.1f}x "
+            f"({report['handshakes_per_s']:.0f} handshakes per wall second)"
+        )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
