@@ -39,11 +39,18 @@ CONFIG_DIR_ENV = "ASR_CONFIG_DIR"
 
 
 def config_dir() -> Path:
-    """The folder holding the shipped TOML files."""
+    """The folder holding the shipped TOML files.
+
+    ``$ASR_CONFIG_DIR`` if set; else the repository's ``config/`` (a source checkout or
+    an editable install); else ``<prefix>/share/asr-autopilot/config`` (a wheel).
+    """
     env = os.environ.get(CONFIG_DIR_ENV)
     if env:
         return Path(env)
-    return Path(__file__).resolve().parent.parent / "config"
+    beside = Path(__file__).resolve().parent.parent / "config"
+    if beside.is_dir():
+        return beside
+    return Path(sys.prefix) / "share" / "asr-autopilot" / "config"
 
 
 def preset_path(name: str) -> Path:

@@ -53,6 +53,17 @@ class SitlClient:
             "heartbeat", type=6, autopilot=8, base_mode=0, custom_mode=0, system_status=4
         )
 
+    def connect(self, timeout_s: float = 30.0) -> Received:
+        """Say hello until the SITL answers (it may still be starting); its first messages."""
+        deadline = time.monotonic() + timeout_s
+        got = Received()
+        while not got.by_type:
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"no answer from the SITL within {timeout_s} s")
+            self.hello()
+            self.collect(0.2, got)
+        return got
+
     def override(self, pulses_us: Sequence[int]) -> None:
         """Send RC_CHANNELS_OVERRIDE with ``pulses_us`` on channels 1..n."""
         self.link.send("rc_channels_override", **override_fields(self.target_system, pulses_us))

@@ -35,7 +35,7 @@ def test_bench_reports_json_and_the_baseline_solves_the_same_qp() -> None:
     report = json.loads(proc.stdout)
     assert set(report) >= {"median_us", "p99_us", "baseline_median_us", "ratio"}
     assert report["median_us"] > 0 and report["baseline_median_us"] > 0
-    assert report["ratio"] == report["baseline_median_us"] / report["median_us"]
+    assert report["ratio"] == report["baseline_median_us"] / report["median_same_steps_us"]
     # Same QP, same tolerances: the commands differ by solver tolerance only.
     assert report["max_command_difference"] < 5e-3
 

@@ -10,8 +10,9 @@ the thresholds below are about the control law, not about model mismatch:
   away from the corners, must shrink to millimetres.
 * the sharp 90 deg corners of the broken line and the rectangle are heading steps in
   the reference; with Np = 15 (0.75 s) the robot sees a corner only 19 cm before it
-  and cuts it: the whole-lap bounds there are what a 0.25 m/s robot can do, measured
-  once and kept with a margin of about 1.3x.
+  and overshoots outward after it: the whole-lap bounds there are what a 0.25 m/s
+  robot can do with the paper's settings, measured once and kept with a margin of
+  about 1.3x.
 """
 
 from __future__ import annotations

@@ -307,8 +307,7 @@ def test_real_time_mode_keeps_to_the_speedup_and_applies_overrides() -> None:
     # given a SITL at 4x real time and a client overriding for one wall second
     with running_sitl("--speedup", "4") as sitl:
         client = sitl.client
-        client.hello()
-        first = client.collect(0.5)
+        first = client.connect()
         t0_wall = time.monotonic()
         got = Received()
         while time.monotonic() - t0_wall < 1.0:
@@ -316,7 +315,7 @@ def test_real_time_mode_keeps_to_the_speedup_and_applies_overrides() -> None:
             client.collect(0.05, got)
         wall_s = time.monotonic() - t0_wall
     stamps = [m.fields["time_boot_ms"] / 1000.0 for m in got.of("ATTITUDE")]
-    assert first.of("ATTITUDE") and stamps, "no ATTITUDE in real-time mode"
+    assert first.by_type and stamps, "no ATTITUDE in real-time mode"
     sim_s = stamps[-1] - stamps[0]
     # then simulated time runs at most 4x the wall clock (plus a frame) and does run
     assert 0.5 * wall_s < sim_s <= 4.0 * wall_s + 0.1, (sim_s, wall_s)

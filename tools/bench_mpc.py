@@ -2,17 +2,22 @@
 """Benchmark one full MPC step against a straightforward port of the textbook method.
 
 Both controllers solve the same QP (eqs. 10-13, same linearisation, same tolerances)
-at the same sequence of states, taken from a closed-loop run of the paper preset on
-the rectangle, so the timings compare like with like. The baseline builds Psi, Theta,
-H and the constraint matrix with Python loops and sets OSQP up anew every step, as a
-direct transcription of the textbook method does; asr_autopilot's controller sets the
-QP up once and updates it in place, warm-started.
+at the same states, from a closed-loop run of the paper preset on the rectangle: on
+every n-th step the baseline solves the problem the fast controller just solved, right
+after it, and the ratio compares the two medians over exactly those steps.
 
-    python tools/bench_mpc.py [--steps N] [--json]
+The baseline builds Psi, Theta, H and the constraint matrix with Python loops and sets
+OSQP up anew every step, as a direct transcription of the textbook method does;
+asr_autopilot's controller sets the QP up once and updates it in place, warm-started.
+The baseline uses the library's closed-form discretisation, so only the QP
+construction and set-up differ (a full textbook port would call scipy's expm as well).
+
+    python tools/bench_mpc.py [--steps N] [--baseline-steps M] [--eps E] [--json]
 
 prints median and p99 of the step in microseconds, the baseline's median and their
-ratio; ``--json`` prints {"median_us", "p99_us", "baseline_median_us", "ratio",
-"max_command_difference"} instead. Exit status 1 if the two controllers disagree.
+ratio; ``--json`` prints {"median_us", "p99_us", "median_same_steps_us",
+"baseline_median_us", "ratio", "max_command_difference"} instead. Exit status 1 if
+the two controllers' commands disagree by more than the solvers' tolerance.
 """
 
 from __future__ import annotations
@@ -23,6 +28,7 @@ import json
 import math
 import sys
 import time
+from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
@@ -165,10 +171,20 @@ class TextbookMpc:
         return tau
 
 
-def closed_loop_inputs(
-    config: ControllerConfig, steps: int
-) -> tuple[list[FloatArray], list[FloatArray], list[FloatArray], list[float], list[FloatArray]]:
-    """Run the fast MPC in closed loop; return its inputs, step times and commands."""
+@dataclass
+class Timings:
+    """Step times (s) of both controllers and how far their commands differ."""
+
+    ours_s: list[float] = field(default_factory=list)
+    ours_on_baseline_steps_s: list[float] = field(default_factory=list)
+    baseline_s: list[float] = field(default_factory=list)
+    max_difference_n: float = 0.0
+
+
+def run_closed_loop(config: ControllerConfig, steps: int, baseline_every: int) -> Timings:
+    """The fast MPC in closed loop on the rectangle; every ``baseline_every``-th step the
+    textbook port solves the same problem right after it, so both are timed under the
+    same machine conditions (a shared VM's speed drifts over seconds)."""
     scenario = make_scenario(
         "rectangle",
         speed_m_s=config.guidance.cruise_speed_m_s,
@@ -176,20 +192,25 @@ def closed_loop_inputs(
     )
     model, s = config.vehicle.model, config.mpc
     mpc = IncrementalMpc(model, s, config.adaptive)
+    baseline = TextbookMpc(model, s)
     x = np.asarray(scenario.initial_state, dtype=np.float64)
-    states, refs, prevs, times, taus = [], [], [], [], []
+    out = Timings()
     for k in range(steps):
         ref = scenario.trajectory.window(k * s.dt_s, s.dt_s, s.prediction_horizon)
         prev = mpc.tau_prev.copy()
         t0 = time.perf_counter()
         result = mpc.step(x, ref)
-        times.append(time.perf_counter() - t0)
-        states.append(x)
-        refs.append(ref)
-        prevs.append(prev)
-        taus.append(result.tau)
+        out.ours_s.append(time.perf_counter() - t0)
+        if k % baseline_every == 0:
+            out.ours_on_baseline_steps_s.append(out.ours_s[-1])
+            t0 = time.perf_counter()
+            tau = baseline.step(x, ref, prev)
+            out.baseline_s.append(time.perf_counter() - t0)
+            out.max_difference_n = max(
+                out.max_difference_n, float(np.max(np.abs(tau - result.tau)))
+            )
         x = rk4_step(model, x, result.tau, s.dt_s, config.sim.rk4_substeps)
-    return states, refs, prevs, times, taus
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -200,7 +221,7 @@ def main(argv: list[str] | None = None) -> int:
         "--baseline-steps",
         type=int,
         default=300,
-        help="steps (the first ones of the same run) to time the baseline on",
+        help="steps of the same run, evenly spread over it, to time the baseline on",
     )
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument(
@@ -223,22 +244,18 @@ def main(argv: list[str] | None = None) -> int:
             config.mpc, eps_abs=args.eps, eps_rel=args.eps, max_iter=1_000_000
         )
         config = dataclasses.replace(config, mpc=mpc)
-    states, refs, prevs, times, taus = closed_loop_inputs(config, args.steps)
-    baseline = TextbookMpc(config.vehicle.model, config.mpc)
-    base_times = []
-    worst = 0.0
-    for k in range(min(args.baseline_steps, len(states))):
-        t0 = time.perf_counter()
-        tau = baseline.step(states[k], refs[k], prevs[k])
-        base_times.append(time.perf_counter() - t0)
-        worst = max(worst, float(np.max(np.abs(tau - taus[k]))))
-    us = np.array(times) * 1e6
-    base_us = np.array(base_times) * 1e6
+    every = max(1, args.steps // max(1, args.baseline_steps))
+    timings = run_closed_loop(config, args.steps, every)
+    worst = timings.max_difference_n
+    us = np.array(timings.ours_s) * 1e6
+    same_us = np.array(timings.ours_on_baseline_steps_s) * 1e6
+    base_us = np.array(timings.baseline_s) * 1e6
     report = {
         "median_us": float(np.median(us)),
         "p99_us": float(np.percentile(us, 99)),
+        "median_same_steps_us": float(np.median(same_us)),
         "baseline_median_us": float(np.median(base_us)),
-        "ratio": float(np.median(base_us) / np.median(us)),
+        "ratio": float(np.median(base_us) / np.median(same_us)),
         "max_command_difference": worst,
     }
     if args.json:
@@ -253,10 +270,14 @@ def main(argv: list[str] | None = None) -> int:
             f" p99 {report['p99_us']:8.0f} us"
         )
         print(
-            f"  textbook port (loops, setup every step): median "
-            f"{report['baseline_median_us']:8.0f} us over {len(base_us)} steps"
+            f"  the same on the {len(base_us)} steps the baseline ran:"
+            f" median {report['median_same_steps_us']:8.0f} us"
         )
-        print(f"  ratio (baseline / ours, medians): {report['ratio']:.1f}x")
+        print(
+            f"  textbook port (loops, setup every step): median "
+            f"{report['baseline_median_us']:8.0f} us on those steps"
+        )
+        print(f"  ratio (baseline / ours, medians on the same steps): {report['ratio']:.1f}x")
         print(f"  largest difference of the two commands: {worst:.2e} N")
     if worst > args.agree:
         print(f"the controllers disagree by {worst:.3g} > {args.agree} N", file=sys.stderr)
