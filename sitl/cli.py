@@ -32,7 +32,11 @@ def _parser() -> argparse.ArgumentParser:
         "--profile", default="pool", help="sensor profile: pool, gps, or a TOML file (default pool)"
     )
     p.add_argument(
-        "--config", type=Path, default=None, help="SITL TOML file (default config/sitl.toml)"
+        "--config",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="SITL TOML file (default config/sitl.toml)",
     )
     mode = p.add_mutually_exclusive_group()
     mode.add_argument(
@@ -41,7 +45,7 @@ def _parser() -> argparse.ArgumentParser:
     mode.add_argument(
         "--speedup", type=float, default=1.0, metavar="N", help="real-time factor (default 1)"
     )
-    p.add_argument("--seed", type=int, default=0, help="sensor noise seed (default 0)")
+    p.add_argument("--seed", type=int, default=0, metavar="N", help="sensor noise seed (default 0)")
     p.add_argument(
         "--truth",
         type=Path,
@@ -49,7 +53,9 @@ def _parser() -> argparse.ArgumentParser:
         metavar="FILE",
         help="write the true state of every physics step to FILE (.csv or .npz)",
     )
-    p.add_argument("--system-id", type=int, default=1, help="MAVLink system id (default 1)")
+    p.add_argument(
+        "--system-id", type=int, default=1, metavar="N", help="MAVLink system id (default 1)"
+    )
     p.add_argument(
         "--duration",
         type=float,

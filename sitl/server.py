@@ -31,7 +31,7 @@ from typing import Any
 from sitl import encode
 from sitl.link import Incoming, MavlinkEndpoint
 from sitl.overrides import RcOverrides
-from sitl.plant import Plant
+from sitl.plant import Plant, PlantState
 from sitl.sensors import SensorSuite
 from sitl.settings import SensorProfile, SitlConfig
 from sitl.truth import TruthWriter
@@ -55,6 +55,8 @@ STREAM_IDS = {
     "servo_output_raw": 36,
     "sim_state": 108,
 }
+#: One message to send: its pymavlink name and keyword fields.
+Message = tuple[str, dict[str, Any]]
 #: Simulated seconds between two reports of bad input (only when something changed).
 STATS_PERIOD_S = 5.0
 
@@ -103,13 +105,23 @@ class SitlServer:
         self._frame_ns = self.frame_steps * 1_000_000_000 // int(self.rate_hz)
         self.steps = 0
         self.intervals = {name: self._interval_steps(hz) for name, hz in self._rates().items()}
-        self._since_battery_s = 0.0
         self._echoed_ns: int | None = None
         self._wall0, self._t_wall0 = time.monotonic(), 0.0
         self._locked = True
         self._ignored = 0
         self._reported = (0, 0, 0, 0)
         self._next_stats_s = STATS_PERIOD_S
+        self._battery_t_s = 0.0
+        self._emitters: dict[str, Callable[[float, PlantState], list[Message]]] = {
+            "heartbeat": self._heartbeat,
+            "scaled_imu": self._imu,
+            "attitude": self._attitude,
+            "gps_raw_int": self._fix,
+            "scaled_pressure": self._pressure,
+            "sys_status": self._battery,
+            "servo_output_raw": self._servo,
+            "sim_state": self._truth,
+        }
         self._handlers: dict[str, Callable[[Incoming], None]] = {
             "RC_CHANNELS_OVERRIDE": self._on_override,
             "TIMESYNC": self._on_timesync,
@@ -237,34 +249,42 @@ class SitlServer:
         return sent
 
     def _emit(self, name: str) -> None:
-        t = self.t_s
-        state = self.plant.state
+        for msg_name, fields in self._emitters[name](self.t_s, self.plant.state):
+            self.link.send(msg_name, **fields)
+
+    def _heartbeat(self, t: float, _state: PlantState) -> list[Message]:
+        # HEARTBEAT has no time field: SYSTEM_TIME goes with it, carrying simulated time.
+        system_time = {"time_unix_usec": 0, "time_boot_ms": encode.time_boot_ms(t)}
+        return [("heartbeat", encode.heartbeat()), ("system_time", system_time)]
+
+    def _imu(self, t: float, state: PlantState) -> list[Message]:
+        reading = self.sensors.imu(state, self.plant.accel_body_mps2())
+        return [("scaled_imu", encode.scaled_imu(t, reading))]
+
+    def _attitude(self, t: float, state: PlantState) -> list[Message]:
+        return [("attitude", encode.attitude(t, self.sensors.attitude(state)))]
+
+    def _fix(self, t: float, state: PlantState) -> list[Message]:
+        return [("gps_raw_int", encode.gps_raw_int(t, self.sensors.position_fix(state)))]
+
+    def _pressure(self, t: float, state: PlantState) -> list[Message]:
+        return [("scaled_pressure", encode.scaled_pressure(t, self.sensors.pressure(state)))]
+
+    def _battery(self, t: float, state: PlantState) -> list[Message]:
+        dt = t - self._battery_t_s  # the charge is counted over the real gap
+        self._battery_t_s = t
+        reading = self.sensors.battery(state, self.plant.total_abs_thrust_n(), dt)
+        return [("sys_status", encode.sys_status(reading))]
+
+    def _servo(self, t: float, _state: PlantState) -> list[Message]:
+        pulses = dict(zip(self.channels, self.overrides.pulses_us(self.channels), strict=True))
+        return [("servo_output_raw", encode.servo_output_raw(t, pulses))]
+
+    def _truth(self, _t: float, state: PlantState) -> list[Message]:
         p = self.profile
-        fields: dict[str, Any]
-        if name == "heartbeat":
-            self.link.send("heartbeat", **encode.heartbeat())
-            fields = {"time_unix_usec": 0, "time_boot_ms": encode.time_boot_ms(t)}
-            name = "system_time"
-        elif name == "scaled_imu":
-            fields = encode.scaled_imu(t, self.sensors.imu(state, self.plant.accel_body_mps2()))
-        elif name == "attitude":
-            fields = encode.attitude(t, self.sensors.attitude(state))
-        elif name == "gps_raw_int":
-            fields = encode.gps_raw_int(t, self.sensors.position_fix(state))
-        elif name == "scaled_pressure":
-            fields = encode.scaled_pressure(t, self.sensors.pressure(state))
-        elif name == "sys_status":
-            dt = self.intervals["sys_status"] / self.rate_hz
-            reading = self.sensors.battery(state, self.plant.total_abs_thrust_n(), dt)
-            fields = encode.sys_status(reading)
-        elif name == "servo_output_raw":
-            pulses = dict(zip(self.channels, self.overrides.pulses_us(self.channels), strict=True))
-            fields = encode.servo_output_raw(t, pulses)
-        elif name == "sim_state":
-            fields = encode.sim_state(state, p.home_lat_deg, p.home_lon_deg, p.home_alt_m)
-        else:  # pragma: no cover - the stream table and this switch are written together
-            raise KeyError(name)
-        self.link.send(name, **fields)
+        return [
+            ("sim_state", encode.sim_state(state, p.home_lat_deg, p.home_lon_deg, p.home_alt_m))
+        ]
 
     def _status(self, severity: int, text: str) -> None:
         self.link.send("statustext", **encode.statustext(severity, text))

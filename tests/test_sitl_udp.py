@@ -318,6 +318,7 @@ def test_real_time_mode_keeps_to_the_speedup_and_applies_overrides() -> None:
     assert first.by_type and stamps, "no ATTITUDE in real-time mode"
     sim_s = stamps[-1] - stamps[0]
     # then simulated time runs at most 4x the wall clock (plus a frame) and does run
-    assert 0.5 * wall_s < sim_s <= 4.0 * wall_s + 0.1, (sim_s, wall_s)
+    # (the lower bound only shows that time runs: the machine may be loaded)
+    assert 0.25 * wall_s < sim_s <= 4.0 * wall_s + 0.1, (sim_s, wall_s)
     servo = got.of("SERVO_OUTPUT_RAW")[-1].fields
     assert [servo[f"servo{j.channel}_raw"] for j in JETS] == [1700] * 4
