@@ -98,7 +98,7 @@ class SitlClient:
         while self.sim_time_ns < round(until_s * 1e9):
             if time.monotonic() > deadline:
                 raise TimeoutError(f"no lockstep progress past {self.sim_time_ns / 1e9:.3f} s")
-            if not self.link.wait(0.5):
+            if not self.link.wait(0.5, spin_s=0.002):
                 self.hello()  # the SITL may not know us yet
                 continue
             for msg in self.link.receive():

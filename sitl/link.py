@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import os
 import select
+import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -67,6 +68,7 @@ class MavlinkEndpoint:
         )
         self.url = url
         self.stats = LinkStats()
+        self._cork: _Cork | None = None
 
     def fileno(self) -> int:
         """Descriptor to wait on for incoming data."""
@@ -79,9 +81,20 @@ class MavlinkEndpoint:
             return bool(self._conn.clients)
         return True
 
-    def wait(self, timeout_s: float) -> bool:
-        """Block until data is readable or ``timeout_s`` passes; True if readable."""
-        readable, _, _ = select.select([self.fileno()], [], [], max(0.0, timeout_s))
+    def wait(self, timeout_s: float, spin_s: float = 0.0) -> bool:
+        """Block until data is readable or ``timeout_s`` passes; True if readable.
+
+        With ``spin_s`` > 0 it first polls without sleeping for up to that long: in a
+        lockstep exchange the answer comes within a millisecond, and a process that
+        sleeps in select is woken ~0.3 ms late on a VM, twice per handshake.
+        """
+        fd = self.fileno()
+        if spin_s > 0.0:
+            end = time.monotonic() + min(spin_s, timeout_s)
+            while time.monotonic() < end:
+                if select.select([fd], [], [], 0.0)[0]:
+                    return True
+        readable, _, _ = select.select([fd], [], [], max(0.0, timeout_s))
         return bool(readable)
 
     def receive(self) -> list[Incoming]:
@@ -108,22 +121,34 @@ class MavlinkEndpoint:
             return
         getattr(self._conn.mav, f"{name}_send")(**fields)
 
+    def begin_batch(self) -> None:
+        """From now on collect what is sent instead of writing it (see :meth:`batch`)."""
+        if self._cork is None:
+            self._cork = _Cork()
+            self._conn.mav.file = self._cork
+
+    def end_batch(self) -> None:
+        """Write everything collected since :meth:`begin_batch` as one datagram."""
+        cork, self._cork = self._cork, None
+        if cork is None:
+            return
+        self._conn.mav.file = self._conn
+        if cork.parts and self.peer_known:
+            self._conn.write(b"".join(cork.parts))
+
     @contextmanager
     def batch(self) -> Iterator[None]:
         """Send everything sent inside the block as one write (one UDP datagram).
 
         pymavlink still frames, numbers and (when signing) signs every message; only
-        the writes are joined, which saves a system call per message on both sides.
+        the writes are joined. On loopback in a VM each datagram costs ~150 us of
+        wake-ups, so this is where lockstep speed comes from.
         """
-        mav = self._conn.mav
-        cork = _Cork()
-        mav.file = cork
+        self.begin_batch()
         try:
             yield
         finally:
-            mav.file = self._conn
-            if cork.parts and self.peer_known:
-                self._conn.write(b"".join(cork.parts))
+            self.end_batch()
 
     def close(self) -> None:
         """Release the socket or port."""

@@ -9,9 +9,9 @@ time (``time_boot_ms`` / ``time_usec``; SYSTEM_TIME accompanies the untimed HEAR
 * real time: the loop sleeps (waiting on the socket, so overrides apply at once) until
   wall time catches up with simulated time / ``speedup``;
 * lockstep: time runs in frames of ``lockstep.frame_s`` (default 0.05 s, the
-  autopilot's T). Within a frame the messages go out at their own instants; at the
-  frame end the SITL sends ``TIMESYNC(tc1=0, ts1=t_ns)`` with ``t_ns`` the simulated time
-  in nanoseconds and does not advance until the peer echoes it,
+  autopilot's T). The frame's messages, each stamped with its own instant, go out
+  together at the frame end, followed by ``TIMESYNC(tc1=0, ts1=t_ns)`` with ``t_ns`` the
+  simulated time in nanoseconds; the SITL does not advance until the peer echoes it,
   ``TIMESYNC(tc1=<anything but 0>, ts1=t_ns)``, as the TIMESYNC protocol answers a
   request. The SITL reads its input only then: everything the peer sent before the
   echo (its RC_CHANNELS_OVERRIDE for that instant) acts from the frame end on. Runs are
@@ -57,6 +57,8 @@ STREAM_IDS = {
 }
 #: One message to send: its pymavlink name and keyword fields.
 Message = tuple[str, dict[str, Any]]
+#: Wall time a lockstep wait polls before it sleeps (see MavlinkEndpoint.wait).
+LOCKSTEP_SPIN_S = 0.002
 #: Simulated seconds between two reports of bad input (only when something changed).
 STATS_PERIOD_S = 5.0
 
@@ -164,15 +166,20 @@ class SitlServer:
         while not should_stop():
             if duration_s is not None and self.t_s >= duration_s - 0.5 / self.rate_hz:
                 break
-            if not self.lockstep or not self._locked:
+            locked = self.lockstep and self._locked
+            if not locked:
                 self._drain()  # real time: input acts as soon as it arrives
             self._step()
             frame_end = self.lockstep and self.steps % self.frame_steps == 0
-            with self.link.batch():
-                sent = self._emit_due()
-                if frame_end:
-                    self.link.send("timesync", tc1=0, ts1=self._t_ns())
-            if sent and self.truth is not None:
+            # Locked, a frame's messages (each stamped with its own instant) go out in
+            # one datagram with the frame's TIMESYNC request; else one per instant.
+            self.link.begin_batch()
+            sent = self._emit_due()
+            if frame_end:
+                self.link.send("timesync", tc1=0, ts1=self._t_ns())
+            if frame_end or not locked:
+                self.link.end_batch()
+            if sent and self.truth is not None and (frame_end or not locked):
                 self.truth.flush()
             self._keep_time(frame_end, should_stop)
 
@@ -233,7 +240,7 @@ class SitlServer:
                 self._locked = False
                 self._status(MAV_SEVERITY_WARNING, "SITL: lockstep peer silent, free-running")
                 return False
-            self.link.wait(min(remaining, 0.2))
+            self.link.wait(min(remaining, 0.2), spin_s=LOCKSTEP_SPIN_S)
         return False
 
     # -------------------------------------------------------------- output
