@@ -121,7 +121,8 @@ class ControllerConfig:
         return replace(self, adaptive=replace(self.adaptive, enabled=enabled))
 
 
-def _read_toml(path: Path) -> dict[str, Any]:
+def read_toml(path: Path) -> dict[str, Any]:
+    """The TOML document at ``path``; any failure is a ConfigError naming the file."""
     try:
         with path.open("rb") as fh:
             doc: dict[str, Any] = tomllib.load(fh)
@@ -134,7 +135,8 @@ def _read_toml(path: Path) -> dict[str, Any]:
         raise ConfigError(str(path), "-", f"not valid TOML: {err}") from None
 
 
-def _check_keys(table: Mapping[str, Any], allowed: set[str], file: str, prefix: str) -> None:
+def check_keys(table: Mapping[str, Any], allowed: set[str], file: str, prefix: str = "") -> None:
+    """Refuse a key of ``table`` outside ``allowed``, naming the file and the key."""
     unknown = sorted(set(table) - allowed)
     if unknown:
         raise ConfigError(
@@ -146,8 +148,8 @@ def load_vehicle(path: str | Path) -> VehicleConfig:
     """Read and validate a vehicle file."""
     path = Path(path)
     file = str(path)
-    doc = _read_toml(path)
-    _check_keys(doc, {"model", "thrusters", "pwm"}, file, "")
+    doc = read_toml(path)
+    check_keys(doc, {"model", "thrusters", "pwm"}, file, "")
     model = from_table(ModelParams, doc.get("model", {}), file, "model")
     pwm = from_table(PwmMap, doc.get("pwm", {}), file, "pwm")
     raw = doc.get("thrusters")
@@ -166,21 +168,28 @@ def load_vehicle(path: str | Path) -> VehicleConfig:
     return VehicleConfig(model=model, thrusters=thrusters, pwm=pwm, source=file)
 
 
+def vehicle_file(doc: Mapping[str, Any], path: Path) -> Path:
+    """The vehicle file a controller or SITL file names (``vehicle = ...``, relative to it)."""
+    ref = doc.get("vehicle", "vehicle.toml")
+    if not isinstance(ref, str):
+        raise ConfigError(str(path), "vehicle", f"want a file name, got {ref!r}")
+    vehicle_path = path.parent / ref
+    if not vehicle_path.is_file():
+        raise ConfigError(
+            str(path),
+            "vehicle",
+            f"no vehicle file at {vehicle_path} (names are relative to this file)",
+        )
+    return vehicle_path
+
+
 def load_controller(path: str | Path) -> ControllerConfig:
     """Read and validate a controller file and the vehicle file it names."""
     path = Path(path)
     file = str(path)
-    doc = _read_toml(path)
-    _check_keys(doc, {"vehicle", "mpc", "adaptive", "guidance", "sim"}, file, "")
-    vehicle_ref = doc.get("vehicle", "vehicle.toml")
-    if not isinstance(vehicle_ref, str):
-        raise ConfigError(file, "vehicle", f"want a file name, got {vehicle_ref!r}")
-    vehicle_path = path.parent / vehicle_ref
-    if not vehicle_path.is_file():
-        raise ConfigError(
-            file, "vehicle", f"no vehicle file at {vehicle_path} (names are relative to this file)"
-        )
-    vehicle = load_vehicle(vehicle_path)
+    doc = read_toml(path)
+    check_keys(doc, {"vehicle", "mpc", "adaptive", "guidance", "sim"}, file, "")
+    vehicle = load_vehicle(vehicle_file(doc, path))
     mpc = from_table(MpcSettings, doc.get("mpc", {}), file, "mpc")
     adaptive = from_table(AdaptiveSettings, doc.get("adaptive", {}), file, "adaptive")
     guidance = from_table(GuidanceSettings, doc.get("guidance", {}), file, "guidance")

@@ -17,20 +17,20 @@ an unknown key, a wrong type or a value out of range is a
 from __future__ import annotations
 
 import math
-import sys
-from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from asr_autopilot.config import VehicleConfig, config_dir, load_vehicle
+from asr_autopilot.config import (
+    VehicleConfig,
+    check_keys,
+    config_dir,
+    load_vehicle,
+    read_toml,
+    vehicle_file,
+)
 from asr_autopilot.errors import ConfigError, SettingError
 from asr_autopilot.schema import from_table, param
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover - exercised only on Python 3.10
-    import tomli as tomllib
 
 #: Sensor profiles shipped in ``config/sensors/``, by name.
 SHIPPED_PROFILES = ("pool", "gps")
@@ -321,44 +321,15 @@ class SensorProfile:
     )
 
 
-def _read_toml(path: Path) -> dict[str, Any]:
-    try:
-        with path.open("rb") as fh:
-            doc: dict[str, Any] = tomllib.load(fh)
-            return doc
-    except FileNotFoundError:
-        raise ConfigError(str(path), "-", "file not found") from None
-    except OSError as err:  # a folder, no permission, ...
-        raise ConfigError(str(path), "-", f"cannot be read: {err.strerror or err}") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
-        raise ConfigError(str(path), "-", f"not valid TOML: {err}") from None
-
-
-def _check_keys(table: Mapping[str, Any], allowed: set[str], file: str) -> None:
-    unknown = sorted(set(table) - allowed)
-    if unknown:
-        raise ConfigError(
-            file, unknown[0], "unknown key; known keys are " + ", ".join(sorted(allowed))
-        )
-
-
 def load_sitl(path: str | Path) -> SitlConfig:
     """Read and validate a SITL file and the vehicle file it names."""
     path = Path(path)
     file = str(path)
-    doc = _read_toml(path)
-    _check_keys(doc, {"vehicle", "plant", "physics", "override", "battery", "lockstep"}, file)
-    vehicle_ref = doc.get("vehicle", "vehicle.toml")
-    if not isinstance(vehicle_ref, str):
-        raise ConfigError(file, "vehicle", f"want a file name, got {vehicle_ref!r}")
-    vehicle_path = path.parent / vehicle_ref
-    if not vehicle_path.is_file():
-        raise ConfigError(
-            file, "vehicle", f"no vehicle file at {vehicle_path} (names are relative to this file)"
-        )
+    doc = read_toml(path)
+    check_keys(doc, {"vehicle", "plant", "physics", "override", "battery", "lockstep"}, file)
     physics = from_table(PhysicsSettings, doc.get("physics", {}), file, "physics")
     return SitlConfig(
-        vehicle=load_vehicle(vehicle_path),
+        vehicle=load_vehicle(vehicle_file(doc, path)),
         plant=from_table(PlantSettings, doc.get("plant", {}), file, "plant"),
         physics=physics,
         override=from_table(OverrideSettings, doc.get("override", {}), file, "override"),
@@ -400,4 +371,4 @@ def load_profile(name_or_path: str) -> SensorProfile:
             "-",
             f"no sensor profile {name_or_path!r}; shipped: {', '.join(SHIPPED_PROFILES)}",
         )
-    return from_table(SensorProfile, _read_toml(path), str(path), "")
+    return from_table(SensorProfile, read_toml(path), str(path), "")
