@@ -13,6 +13,9 @@ from dataclasses import dataclass, field
 from sitl.link import Incoming, MavlinkEndpoint
 
 UINT16_MAX = 65535
+MAV_TYPE_GCS = 6
+MAV_AUTOPILOT_INVALID = 8
+MAV_STATE_ACTIVE = 4
 
 
 def override_fields(target_system: int, pulses_us: Sequence[int]) -> dict[str, int]:
@@ -46,11 +49,18 @@ class SitlClient:
         self.link = MavlinkEndpoint(url, system_id=system_id, component_id=component_id)
         self.target_system = target_system
         self.sim_time_ns = 0
+        self.alive: Callable[[], bool] = lambda: True
+        """Asked when the SITL is silent: False ends a lockstep run with an error."""
 
     def hello(self) -> None:
         """Send a HEARTBEAT so the SITL learns where we are."""
         self.link.send(
-            "heartbeat", type=6, autopilot=8, base_mode=0, custom_mode=0, system_status=4
+            "heartbeat",
+            type=MAV_TYPE_GCS,
+            autopilot=MAV_AUTOPILOT_INVALID,
+            base_mode=0,
+            custom_mode=0,
+            system_status=MAV_STATE_ACTIVE,
         )
 
     def connect(self, timeout_s: float = 30.0) -> Received:
@@ -86,12 +96,14 @@ class SitlClient:
         wall_timeout_s: float = 60.0,
         keep_types: frozenset[str] | None = None,
         send_override: Callable[[float], bool] | None = None,
+        before_echo: Callable[[float], None] | None = None,
     ) -> Received:
         """Answer every handshake until simulated time ``until_s``.
 
         Before echoing the SITL's TIMESYNC for time t it sends the override
         ``pulses_at(t)``, which the SITL applies from its next step on, unless
-        ``send_override(t)`` says not to (the echo is always sent).
+        ``send_override(t)`` says not to (the echo is always sent); ``before_echo(t)``
+        runs between the two, for tests that send more in the same frame.
         """
         keep = keep or Received()
         deadline = time.monotonic() + wall_timeout_s
@@ -99,6 +111,8 @@ class SitlClient:
             if time.monotonic() > deadline:
                 raise TimeoutError(f"no lockstep progress past {self.sim_time_ns / 1e9:.3f} s")
             if not self.link.wait(0.5, spin_s=0.002):
+                if not self.alive():
+                    raise RuntimeError("the SITL is gone")
                 self.hello()  # the SITL may not know us yet
                 continue
             for msg in self.link.receive():
@@ -111,6 +125,8 @@ class SitlClient:
                     with self.link.batch():
                         if send_override is None or send_override(t):
                             self.override(pulses_at(t))
+                        if before_echo is not None:
+                            before_echo(t)
                         self.link.send("timesync", tc1=1, ts1=ts1)
         return keep
 

@@ -19,6 +19,10 @@ os.environ.setdefault("MAVLINK20", "1")  # before pymavlink is imported: MAVLink
 
 from pymavlink import mavutil
 
+#: Wall seconds a silent udpin peer keeps its place before another address may take it
+#: (an autopilot restarted on a new source port).
+PEER_TIMEOUT_S = 2.0
+
 
 @dataclass
 class LinkStats:
@@ -27,6 +31,8 @@ class LinkStats:
     messages: int = 0
     bad_data: int = 0
     """Frames that failed to decode (bad CRC, truncated, unknown id, garbage bytes)."""
+    foreign: int = 0
+    """Datagrams from an address other than the peer's, dropped."""
 
 
 class Incoming:
@@ -69,6 +75,9 @@ class MavlinkEndpoint:
         self.url = url
         self.stats = LinkStats()
         self._cork: _Cork | None = None
+        self.peer: tuple[str, int] | None = None
+        """udpin: the address of the one peer, once it has sent a valid message."""
+        self._peer_heard = 0.0
 
     def fileno(self) -> int:
         """Descriptor to wait on for incoming data."""
@@ -78,7 +87,7 @@ class MavlinkEndpoint:
     def peer_known(self) -> bool:
         """Somebody has talked to us, so there is an address to send to (udpin)."""
         if getattr(self._conn, "udp_server", False):
-            return bool(self._conn.clients)
+            return self.peer is not None
         return True
 
     def wait(self, timeout_s: float, spin_s: float = 0.0) -> bool:
@@ -99,6 +108,8 @@ class MavlinkEndpoint:
 
     def receive(self) -> list[Incoming]:
         """Every message that has arrived, decoded; never blocks."""
+        if getattr(self._conn, "udp_server", False):
+            return self._receive_datagrams()
         out: list[Incoming] = []
         while True:
             try:
@@ -108,12 +119,52 @@ class MavlinkEndpoint:
                 continue
             if msg is None:
                 return out
-            kind = msg.get_type()
-            if kind == "BAD_DATA":
-                self.stats.bad_data += 1
+            self._keep(msg, out)
+
+    def _keep(self, msg: Any, out: list[Incoming]) -> bool:
+        if msg.get_type() == "BAD_DATA":
+            self.stats.bad_data += 1
+            return False
+        self.stats.messages += 1
+        out.append(Incoming(msg))
+        return True
+
+    def _receive_datagrams(self) -> list[Incoming]:
+        """udpin: read datagrams ourselves, so we know who sent each message.
+
+        pymavlink's udpin sends to every address it ever heard from, garbage senders
+        included. Here the first address that sends a valid message becomes the one
+        peer; datagrams from anyone else are counted (``foreign``) and dropped, until
+        the peer has been silent for PEER_TIMEOUT_S and a new address speaks MAVLink.
+        """
+        out: list[Incoming] = []
+        sock = self._conn.port
+        while True:
+            try:
+                data, addr = sock.recvfrom(65535)
+            except (BlockingIOError, InterruptedError):
+                return out
+            except OSError:  # e.g. ECONNREFUSED reported for an earlier send
                 continue
-            self.stats.messages += 1
-            out.append(Incoming(msg))
+            now = time.monotonic()
+            stranger = self.peer is not None and addr != self.peer
+            if stranger and now - self._peer_heard < PEER_TIMEOUT_S:
+                self.stats.foreign += 1
+                continue
+            try:
+                msgs = self._conn.mav.parse_buffer(data) or []
+            except Exception:  # pymavlink raises on some malformed frames
+                self.stats.bad_data += 1
+                msgs = []
+            kept: list[Incoming] = []
+            decoded = [self._keep(m, kept) for m in msgs]  # every frame counted
+            if not any(decoded):
+                continue  # garbage makes nobody a peer, nor keeps one alive
+            if addr != self.peer:  # the first peer, or a new one after silence
+                self.peer = addr
+                self._conn.clients = {addr}  # pymavlink's udpin writes to these
+            self._peer_heard = now
+            out.extend(kept)
 
     def send(self, name: str, **fields: Any) -> None:
         """Send message ``name`` (e.g. ``"scaled_imu"``) with its fields by keyword."""
@@ -149,6 +200,10 @@ class MavlinkEndpoint:
             yield
         finally:
             self.end_batch()
+
+    def send_raw(self, data: bytes) -> None:
+        """Write bytes as they are (tests and fuzzing: frames pymavlink would not make)."""
+        self._conn.write(data)
 
     def close(self) -> None:
         """Release the socket or port."""

@@ -55,6 +55,7 @@ STREAM_IDS = {
     "servo_output_raw": 36,
     "sim_state": 108,
 }
+STREAM_BY_ID = {sid: name for name, sid in STREAM_IDS.items()}
 #: One message to send: its pymavlink name and keyword fields.
 Message = tuple[str, dict[str, Any]]
 #: Wall time a lockstep wait polls before it sleeps (see MavlinkEndpoint.wait).
@@ -108,10 +109,11 @@ class SitlServer:
         self.steps = 0
         self.intervals = {name: self._interval_steps(hz) for name, hz in self._rates().items()}
         self._echoed_ns: int | None = None
+        self._unlocked_at_ns = -1
         self._wall0, self._t_wall0 = time.monotonic(), 0.0
         self._locked = True
         self._ignored = 0
-        self._reported = (0, 0, 0, 0)
+        self._reported = (0, 0, 0, 0, 0)
         self._next_stats_s = STATS_PERIOD_S
         self._battery_t_s = 0.0
         self._emitters: dict[str, Callable[[float, PlantState], list[Message]]] = {
@@ -123,6 +125,10 @@ class SitlServer:
             "sys_status": self._battery,
             "servo_output_raw": self._servo,
             "sim_state": self._truth,
+        }
+        self._commands: dict[int, Callable[[dict[str, Any]], int]] = {
+            MAV_CMD_SET_MESSAGE_INTERVAL: self._message_interval,
+            MAV_CMD_REQUEST_MESSAGE: self._request_message,
         }
         self._handlers: dict[str, Callable[[Incoming], None]] = {
             "RC_CHANNELS_OVERRIDE": self._on_override,
@@ -196,7 +202,7 @@ class SitlServer:
                 self._wall0, self._t_wall0 = time.monotonic(), self.t_s
         if not self._locked:
             self._pace(1.0, should_stop)
-            if self._echoed_ns is not None and self._echoed_ns >= self._t_ns() - self._frame_ns:
+            if self._echoed_ns is not None and self._echoed_ns > self._unlocked_at_ns:
                 self._locked = True
                 self._status(MAV_SEVERITY_INFO, "SITL: lockstep peer back, locked")
 
@@ -238,6 +244,8 @@ class SitlServer:
             remaining = deadline - time.monotonic()
             if remaining <= 0.0:
                 self._locked = False
+                # Only an echo newer than any seen so far means the peer is back.
+                self._unlocked_at_ns = self._echoed_ns if self._echoed_ns is not None else -1
                 self._status(MAV_SEVERITY_WARNING, "SITL: lockstep peer silent, free-running")
                 return False
             self.link.wait(min(remaining, 0.2), spin_s=LOCKSTEP_SPIN_S)
@@ -259,10 +267,13 @@ class SitlServer:
         for msg_name, fields in self._emitters[name](self.t_s, self.plant.state):
             self.link.send(msg_name, **fields)
 
+    @staticmethod
+    def _system_time(t: float) -> Message:
+        """SYSTEM_TIME, sent beside every message that has no time field of its own."""
+        return ("system_time", {"time_unix_usec": 0, "time_boot_ms": encode.time_boot_ms(t)})
+
     def _heartbeat(self, t: float, _state: PlantState) -> list[Message]:
-        # HEARTBEAT has no time field: SYSTEM_TIME goes with it, carrying simulated time.
-        system_time = {"time_unix_usec": 0, "time_boot_ms": encode.time_boot_ms(t)}
-        return [("heartbeat", encode.heartbeat()), ("system_time", system_time)]
+        return [("heartbeat", encode.heartbeat()), self._system_time(t)]
 
     def _imu(self, t: float, state: PlantState) -> list[Message]:
         reading = self.sensors.imu(state, self.plant.accel_body_mps2())
@@ -281,16 +292,17 @@ class SitlServer:
         dt = t - self._battery_t_s  # the charge is counted over the real gap
         self._battery_t_s = t
         reading = self.sensors.battery(state, self.plant.total_abs_thrust_n(), dt)
-        return [("sys_status", encode.sys_status(reading))]
+        return [("sys_status", encode.sys_status(reading)), self._system_time(t)]
 
     def _servo(self, t: float, _state: PlantState) -> list[Message]:
         pulses = dict(zip(self.channels, self.overrides.pulses_us(self.channels), strict=True))
         return [("servo_output_raw", encode.servo_output_raw(t, pulses))]
 
-    def _truth(self, _t: float, state: PlantState) -> list[Message]:
+    def _truth(self, t: float, state: PlantState) -> list[Message]:
         p = self.profile
         return [
-            ("sim_state", encode.sim_state(state, p.home_lat_deg, p.home_lon_deg, p.home_alt_m))
+            ("sim_state", encode.sim_state(state, p.home_lat_deg, p.home_lon_deg, p.home_alt_m)),
+            self._system_time(t),
         ]
 
     def _status(self, severity: int, text: str) -> None:
@@ -298,12 +310,14 @@ class SitlServer:
 
     def _report_bad_input(self) -> None:
         s = self.overrides.stats
-        counts = (self.link.stats.bad_data, s.wrong_target, s.garbage_fields, self._ignored)
+        link = self.link.stats
+        counts = (link.bad_data, link.foreign, s.wrong_target, s.garbage_fields, self._ignored)
         if counts != self._reported:
             self._reported = counts
+            bad, foreign, target, pwm, cmd = counts
             self._status(
                 MAV_SEVERITY_WARNING,
-                f"SITL dropped: {counts[0]} bad {counts[1]} tgt {counts[2]} pwm {counts[3]} cmd",
+                f"SITL drop bad={bad} src={foreign} tgt={target} pwm={pwm} cmd={cmd}",
             )
 
     # --------------------------------------------------------------- input
@@ -331,15 +345,8 @@ class SitlServer:
             self.overrides.stats.wrong_target += 1
             return
         command = int(f.get("command", -1))
-        if command == MAV_CMD_SET_MESSAGE_INTERVAL:
-            result = self._set_interval(f.get("param1"), f.get("param2"))
-        elif command == MAV_CMD_REQUEST_MESSAGE:
-            name = self._stream_name(f.get("param1"))
-            result = MAV_RESULT_UNSUPPORTED if name is None else MAV_RESULT_ACCEPTED
-            if name is not None:
-                self._emit(name)
-        else:
-            result = MAV_RESULT_UNSUPPORTED
+        handler = self._commands.get(command)
+        result = MAV_RESULT_UNSUPPORTED if handler is None else handler(f)
         if result != MAV_RESULT_ACCEPTED:
             self._ignored += 1
         self.link.send(
@@ -352,13 +359,23 @@ class SitlServer:
             target_component=msg.src_component,
         )
 
-    def _stream_name(self, msg_id: Any) -> str | None:
+    @staticmethod
+    def _stream_name(msg_id: Any) -> str | None:
         if not isinstance(msg_id, (int, float)) or not math.isfinite(msg_id):
             return None
-        for name, sid in STREAM_IDS.items():
-            if sid == int(msg_id):
-                return name
-        return None
+        return STREAM_BY_ID.get(int(msg_id))
+
+    def _request_message(self, f: dict[str, Any]) -> int:
+        """MAV_CMD_REQUEST_MESSAGE: param1 is the message id, sent once now."""
+        name = self._stream_name(f.get("param1"))
+        if name is None:
+            return MAV_RESULT_UNSUPPORTED
+        self._emit(name)
+        return MAV_RESULT_ACCEPTED
+
+    def _message_interval(self, f: dict[str, Any]) -> int:
+        """MAV_CMD_SET_MESSAGE_INTERVAL: param1 message id, param2 interval in us."""
+        return self._set_interval(f.get("param1"), f.get("param2"))
 
     def _set_interval(self, msg_id: Any, interval_us: Any) -> int:
         name = self._stream_name(msg_id)

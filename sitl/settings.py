@@ -111,7 +111,7 @@ class PlantSettings:
         18.0, unit="N s^2/m^2", doc="Z_w: quadratic heave damping", lo=0.0, hi=1e4
     )
     initial_depth_m: float = param(
-        0.5, unit="m", doc="depth at t = 0 (positive down, 0 = surface)", lo=0.0, hi=1e3
+        0.2, unit="m", doc="depth at t = 0 (positive down, 0 = surface)", lo=0.0, hi=1e3
     )
     initial_north_m: float = param(0.0, unit="m", doc="north of home at t = 0", lo=-1e6, hi=1e6)
     initial_east_m: float = param(0.0, unit="m", doc="east of home at t = 0", lo=-1e6, hi=1e6)

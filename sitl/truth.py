@@ -28,6 +28,10 @@ class TruthWriter:
             raise ValueError(f"truth file {self.path}: want a .csv or .npz name")
         self._csv: TextIO | None = None
         self._rows: list[tuple[float, ...]] = []
+        if suffix == ".npz":
+            # Fail now, not after the whole run: the folder must take the file.
+            self._tmp = self.path.with_name(self.path.name + ".tmp.npz")
+            self._tmp.open("wb").close()
         if suffix == ".csv":
             self._csv = self.path.open("w", encoding="ascii", newline="\n")
             units = ", ".join(f"{name} [{unit}]" for name, unit in self.columns)
@@ -63,9 +67,8 @@ class TruthWriter:
                 name: data[:, i] for i, (name, _) in enumerate(self.columns)
             }
             arrays["units"] = np.array([unit for _, unit in self.columns])
-            tmp = self.path.with_name(self.path.name + ".tmp.npz")
-            np.savez(tmp, **arrays)  # type: ignore[arg-type]
-            tmp.replace(self.path)
+            np.savez(self._tmp, **arrays)  # type: ignore[arg-type]
+            self._tmp.replace(self.path)
             self._rows = []
 
 

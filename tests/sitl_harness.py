@@ -49,6 +49,7 @@ def running_sitl(*args: str, truth: Path | None = None) -> Iterator[RunningSitl]
         cmd += ["--truth", str(truth)]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     client = SitlClient(f"udpout:127.0.0.1:{port}")
+    client.alive = lambda: proc.poll() is None
     run = RunningSitl(proc=proc, port=port, truth=truth, client=client)
     try:
         yield run

@@ -335,7 +335,7 @@ def test_body_acceleration_in_a_steady_turn_is_centripetal() -> None:
 def test_the_initial_pose_comes_from_the_settings() -> None:
     plant = Plant(_config(initial_north_m=3.0, initial_east_m=-2.0, initial_heading_rad=1.0))
     s = plant.state
-    assert (s.north_m, s.east_m, s.heading_rad, s.depth_m) == (3.0, -2.0, 1.0, 0.5)
+    assert (s.north_m, s.east_m, s.heading_rad, s.depth_m) == (3.0, -2.0, 1.0, 0.2)
     assert plant.t_s == 0.0
     assert plant.pwm_us == NEUTRAL
     assert plant.wrench() == (0.0, 0.0)
@@ -415,7 +415,7 @@ def test_the_shipped_sitl_file_loads_with_its_documented_values() -> None:
         timeout_s=1.0, plausible_min_us=800, plausible_max_us=2200
     )
     assert SITL.battery == BatterySettings()
-    assert SITL.plant.thruster_lag_s == 0.08 and SITL.plant.initial_depth_m == 0.5
+    assert SITL.plant.thruster_lag_s == 0.08 and SITL.plant.initial_depth_m == 0.2
 
 
 def test_an_empty_sitl_file_takes_every_default(tmp_path: Path) -> None:

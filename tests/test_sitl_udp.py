@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import socket
 import subprocess
 import sys
@@ -21,7 +22,7 @@ from sitl_harness import NEUTRAL, jet_thrusts, running_sitl, running_sitl_lockst
 from asr_autopilot.allocation import effectiveness_matrix
 from asr_autopilot.config import config_dir
 from asr_autopilot.model import ModelParams
-from sitl.client import Received, override_fields
+from sitl.client import Received, SitlClient, override_fields
 from sitl.settings import load_profile, load_sitl
 from sitl.truth import read_truth
 
@@ -54,22 +55,27 @@ def test_terminal_surge_speed_matches_the_closed_form(tmp_path: Path) -> None:
 
 
 def test_pure_yaw_command_turns_in_place(tmp_path: Path) -> None:
-    # given port jets forward and starboard jets reverse with equal and opposite thrust
-    fwd = int(PWM.thrust_to_pwm(0.4, JETS[0].max_forward_n, JETS[0].max_reverse_n)[0])
-    rev = int(PWM.thrust_to_pwm(-0.4, JETS[0].max_forward_n, JETS[0].max_reverse_n)[0])
+    # given port jets forward and starboard jets in reverse, the reverse pulse chosen
+    # so that, with the plant's weaker reverse thrust, the surge forces cancel
+    fwd = 1700
+    f_fwd = float(jet_thrusts([fwd] * 4, CONFIG)[0])
+    rev = min(
+        range(PWM.min_us, PWM.neutral_us),
+        key=lambda p: abs(f_fwd + float(jet_thrusts([p] * 4, CONFIG)[0])),
+    )
     pulses = [fwd if j.y_m < 0 else rev for j in JETS]
-    f = jet_thrusts(pulses, CONFIG)
-    wrench = effectiveness_matrix(JETS) @ f
+    wrench = effectiveness_matrix(JETS) @ jet_thrusts(pulses, CONFIG)
     truth = tmp_path / "truth.csv"
     with running_sitl_lockstep(truth) as sitl:
         sitl.client.lockstep(10.0, lambda _t: pulses)
     data = read_truth(truth)
-    # then it turns, at the closed-form yaw rate, and the centre hardly moves
+    # then it turns at the closed-form yaw rate and its centre stays put: what is left
+    # of the surge force after the 1 us pulse steps (|F_u| < 3 mN) moves it < 2 cm
+    assert abs(float(wrench[0])) < 3e-3, wrench
     drift = math.hypot(
         data["north_m"][-1] - data["north_m"][0], data["east_m"][-1] - data["east_m"][0]
     )
-    residual_surge_n = abs(float(wrench[0]))
-    assert drift < 0.02 + 10.0 * residual_surge_n, f"drifted {drift:.3f} m"
+    assert drift < 0.02, f"drifted {drift:.3f} m"
     model = CONFIG.vehicle.model
     yaw = ModelParams(
         inertia_yaw_kg_m2=model.inertia_yaw_kg_m2 * CONFIG.plant.inertia_factor,
@@ -178,7 +184,7 @@ def _chi2_bounds(dof: int) -> tuple[float, float]:
     return math.sqrt(q(-1.0) / dof), math.sqrt(q(1.0) / dof)
 
 
-def hostile_traffic(port: int, client_send: object) -> None:
+def hostile_traffic(port: int) -> None:
     """Garbage datagrams straight at the SITL's socket."""
     rng = np.random.default_rng(3)
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
@@ -206,14 +212,20 @@ def test_garbage_and_hostile_values_change_nothing(tmp_path: Path) -> None:
     with running_sitl_lockstep(dirty) as sitl:
         client = sitl.client
 
-        def hostile(t: float) -> list[int]:
-            # before every real override: garbage bytes, a wrong target, impossible
-            # pulses, a hostile command; all must be dropped
-            hostile_traffic(sitl.port, client)
+        def hostile(_t: float) -> None:
+            # after the real override and before the echo, so each of these would act
+            # if it were accepted: garbage bytes from a stranger, a wrong target, pulses
+            # that are no pulses, channels 9-18 "ignore" values, a hostile command
+            hostile_traffic(sitl.port)
+            # and from the peer itself: random bytes and a frame with a bad checksum
+            client.link.send_raw(bytes(range(7, 250, 3)))
+            client.link.send_raw(bytes([0xFD, 9, 0, 0, 1, 255, 190, 0, 0, 0]) + bytes(11))
             client.link.send(
                 "rc_channels_override", **override_fields(42, [1900, 1900, 1100, 1100])
             )
-            client.link.send("rc_channels_override", **override_fields(1, [5000, 65534, 2, 799]))
+            client.link.send("rc_channels_override", **override_fields(1, [5000, 2, 799, 2201]))
+            nine_to_18 = [65535] * 8 + [0, 65535] * 5
+            client.link.send("rc_channels_override", **override_fields(1, nine_to_18))
             client.link.send(
                 "command_long",
                 target_system=1,
@@ -229,9 +241,8 @@ def test_garbage_and_hostile_values_change_nothing(tmp_path: Path) -> None:
                 param7=0.0,
             )
             client.link.send("param_request_list", target_system=1, target_component=1)
-            return pulses(t)
 
-        got = client.lockstep(6.0, hostile)
+        got = client.lockstep(6.0, pulses, before_echo=hostile)
         assert sitl.proc.poll() is None, "the SITL died"
         assert sitl.stop() == 0
     a, b = up_to(read_truth(clean), 6.0), up_to(read_truth(dirty), 6.0)
@@ -241,10 +252,69 @@ def test_garbage_and_hostile_values_change_nothing(tmp_path: Path) -> None:
     for msg in got.of("SERVO_OUTPUT_RAW"):
         for j in JETS:
             assert PWM.min_us <= msg.fields[f"servo{j.channel}_raw"] <= PWM.max_us
-    reports = [m.fields["text"] for m in got.of("STATUSTEXT") if "dropped" in m.fields["text"]]
+    reports = [m.fields["text"] for m in got.of("STATUSTEXT") if "drop" in m.fields["text"]]
     assert reports, "the drops must be reported"
+    counts = dict(re.findall(r"(\w+)=(\d+)", reports[-1]))
+    for word in ("bad", "src", "tgt", "pwm", "cmd"):
+        assert int(counts.get(word, 0)) > 0, f"want {word} drops counted in {reports[-1]!r}"
     acks = got.of("COMMAND_ACK")
     assert acks and all(m.fields["result"] != 0 for m in acks)
+
+
+def test_a_released_channel_acts_even_when_sent_after_the_pulse() -> None:
+    # The guard for the test above: a hostile message sent where it was sent does act
+    # when it is valid (here: a release of channel 1 after its pulse).
+    with running_sitl_lockstep(None) as sitl:
+        client = sitl.client
+
+        def release(_t: float) -> None:
+            client.link.send("rc_channels_override", **override_fields(1, [0]))
+
+        got = client.lockstep(1.0, lambda _t: [1700] * 4, before_echo=release)
+    servo = got.of("SERVO_OUTPUT_RAW")[-1].fields
+    assert [servo[f"servo{j.channel}_raw"] for j in JETS] == [NEUTRAL, 1700, 1700, 1700]
+
+
+def test_a_dead_peer_leaves_the_jets_neutral_within_wait_plus_timeout() -> None:
+    # given a peer that overrides 1700 us in lockstep, then stops answering at all
+    with running_sitl_lockstep(None) as sitl:
+        client = sitl.client
+        client.lockstep(2.0, lambda _t: [1700] * 4)
+        stopped = time.monotonic()
+        got = Received()
+        deadline = stopped + CONFIG.lockstep.wait_s + CONFIG.override.timeout_s + 3.0
+        neutral_at = None
+        while time.monotonic() < deadline and neutral_at is None:
+            client.collect(0.05, got)
+            servo = got.of("SERVO_OUTPUT_RAW")
+            if servo and all(servo[-1].fields[f"servo{j.channel}_raw"] == NEUTRAL for j in JETS):
+                neutral_at = time.monotonic() - stopped
+    # then the SITL free-runs after wait_s and the override timeout releases the jets
+    assert neutral_at is not None, "the jets never went neutral"
+    assert neutral_at < CONFIG.lockstep.wait_s + CONFIG.override.timeout_s + 1.0, neutral_at
+    texts = [m.fields["text"] for m in got.of("STATUSTEXT")]
+    assert any("free-running" in t for t in texts), texts
+    assert not any("peer back" in t for t in texts), texts  # no stale-echo relock
+
+
+def test_a_second_peer_is_ignored() -> None:
+    # given a lockstep peer, and a second client on another port sending overrides
+    with running_sitl_lockstep(None) as sitl:
+        other = SitlClient(f"udpout:127.0.0.1:{sitl.port}")
+        try:
+
+            def intruder(_t: float) -> None:
+                other.override([1100] * 4)
+                other.link.send("timesync", tc1=1, ts1=0)
+
+            got = sitl.client.lockstep(2.0, lambda _t: [1700] * 4, before_echo=intruder)
+            leaked = other.collect(0.2)
+        finally:
+            other.close()
+    # then only the first peer's pulses act, and the stranger hears nothing
+    for msg in got.of("SERVO_OUTPUT_RAW"):
+        assert [msg.fields[f"servo{j.channel}_raw"] for j in JETS] == [1700] * 4
+    assert not leaked.by_type, leaked.by_type.keys()
 
 
 def test_out_of_range_pulses_are_clamped_and_release_means_neutral() -> None:
