@@ -1,0 +1,528 @@
+"""Extended Kalman filter for the robot's planar navigation state.
+
+State (:class:`~asr_autopilot.estimation.measurements.EkfIndex`)
+x = [n, e, psi, u, r, b_g, c_n, c_e], local NED about home. Process model::
+
+    n'   = u cos(psi) + c_n          e' = u sin(psi) + c_e      psi' = r   (eqs. 3-4 + current)
+    u'   = (F_u - (d11 + X_u |u|) u) / M_u + w_u                          (eqs. 6-7)
+    r'   = (F_r - (d22 + N_r |r|) r) / M_r + w_r
+    b_g' = w_b                       c_n' = w_c                  c_e' = w_c
+
+under the commanded wrench tau = [F_u, F_r], with white noises w of the spectral
+densities of :class:`EkfSettings`. The prediction integrates this with classic RK4 in
+substeps of at most ``max_substep_s``; its transition matrix F is the exact derivative
+of that RK4 map (the chain rule through the four stages, with the model's analytic
+df/dx), and the discrete process noise of a substep h is the trapezoidal
+Q_d = (F Q_c F^T + Q_c) h / 2. Updates are the standard EKF update with chi-square
+innovation gating.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.stats
+
+from asr_autopilot.errors import AsrError, DimensionError, SettingError
+from asr_autopilot.estimation.measurements import (
+    N_EKF_STATE,
+    EkfIndex,
+    FloatArray,
+    Innovation,
+    MeasurementKind,
+    gyro_innovation,
+    heading_innovation,
+    position_innovation,
+    wrap_pi,
+)
+from asr_autopilot.model import N_INPUT, ModelParams, dynamics, jacobians
+from asr_autopilot.schema import param
+
+_I = EkfIndex
+_MODEL = slice(0, 5)  # [n, e, psi, u, r]: the model's state, eq. 8
+
+#: ``UpdateResult.reason`` of an accepted measurement.
+ACCEPTED = "accepted"
+#: ``UpdateResult.reason`` of a NaN/inf measurement or a non-positive/non-finite sigma.
+REJECTED_INVALID = "invalid"
+#: ``UpdateResult.reason`` of a measurement whose NIS exceeds the chi-square gate.
+REJECTED_GATE = "gate"
+
+
+class EstimatorError(AsrError, ValueError):
+    """An estimator was called with an argument it cannot use (e.g. a negative dt)."""
+
+
+@dataclass(frozen=True)
+class EkfSettings:
+    """Process noise, initial covariance, measurement defaults, gates and convergence."""
+
+    surge_accel_noise_m_s2_rthz: float = param(
+        0.01,
+        unit="m/s^2/sqrt(Hz)",
+        doc="w_u: white surge acceleration the model does not explain (model error)",
+        lo=0.0,
+        lo_open=True,
+        hi=10.0,
+    )
+    yaw_accel_noise_rad_s2_rthz: float = param(
+        0.02,
+        unit="rad/s^2/sqrt(Hz)",
+        doc="w_r: white yaw acceleration the model does not explain (model error)",
+        lo=0.0,
+        lo_open=True,
+        hi=10.0,
+    )
+    gyro_bias_random_walk_rad_s_rths: float = param(
+        1e-5,
+        unit="rad/s/sqrt(s)",
+        doc="w_b: random walk of the z gyro bias",
+        lo=0.0,
+        hi=1.0,
+    )
+    current_random_walk_m_s_rths: float = param(
+        1e-4,
+        unit="m/s/sqrt(s)",
+        doc="w_c: random walk of each current component",
+        lo=0.0,
+        hi=1.0,
+    )
+    initial_position_sigma_m: float = param(
+        10.0, unit="m", doc="1-sigma of north and east at reset", lo=0.0, lo_open=True, hi=1e5
+    )
+    initial_yaw_sigma_rad: float = param(
+        math.pi, unit="rad", doc="1-sigma of heading at reset", lo=0.0, lo_open=True, hi=10.0
+    )
+    initial_surge_sigma_m_s: float = param(
+        0.3, unit="m/s", doc="1-sigma of surge speed at reset", lo=0.0, lo_open=True, hi=10.0
+    )
+    initial_yaw_rate_sigma_rad_s: float = param(
+        0.3, unit="rad/s", doc="1-sigma of yaw rate at reset", lo=0.0, lo_open=True, hi=10.0
+    )
+    initial_gyro_bias_sigma_rad_s: float = param(
+        0.02, unit="rad/s", doc="1-sigma of the gyro bias at reset", lo=0.0, lo_open=True, hi=1.0
+    )
+    initial_current_sigma_m_s: float = param(
+        0.1,
+        unit="m/s",
+        doc="1-sigma of each current component at reset",
+        lo=0.0,
+        lo_open=True,
+        hi=10.0,
+    )
+    position_sigma_m: float = param(
+        0.02,
+        unit="m",
+        doc="default 1-sigma per axis of a position fix (when the caller gives none)",
+        lo=0.0,
+        lo_open=True,
+        hi=1e3,
+    )
+    yaw_sigma_rad: float = param(
+        0.01,
+        unit="rad",
+        doc="default 1-sigma of a heading measurement",
+        lo=0.0,
+        lo_open=True,
+        hi=10.0,
+    )
+    gyro_sigma_rad_s: float = param(
+        0.002,
+        unit="rad/s",
+        doc="default 1-sigma of a z gyro sample",
+        lo=0.0,
+        lo_open=True,
+        hi=10.0,
+    )
+    gate_probability: float = param(
+        0.9973,
+        unit="-",
+        doc="chi-square gate: reject when the NIS exceeds this quantile for the dimension",
+        lo=0.5,
+        hi=0.999999,
+    )
+    converged_position_sigma_m: float = param(
+        0.1,
+        unit="m",
+        doc="converged() needs the position semi-major 1-sigma below this",
+        lo=0.0,
+        lo_open=True,
+        hi=1e3,
+    )
+    converged_yaw_sigma_rad: float = param(
+        0.05,
+        unit="rad",
+        doc="converged() needs the heading 1-sigma below this",
+        lo=0.0,
+        lo_open=True,
+        hi=10.0,
+    )
+    max_substep_s: float = param(
+        0.05,
+        unit="s",
+        doc="longest RK4 substep of the prediction (longer dt are split)",
+        lo=0.0,
+        lo_open=True,
+        hi=1.0,
+    )
+
+    def __post_init__(self) -> None:
+        if not self.converged_position_sigma_m < self.initial_position_sigma_m:
+            raise SettingError(
+                "converged_position_sigma_m",
+                f"{self.converged_position_sigma_m} must be below initial_position_sigma_m "
+                f"{self.initial_position_sigma_m}, or the filter reports convergence at reset",
+            )
+        if not self.converged_yaw_sigma_rad < self.initial_yaw_sigma_rad:
+            raise SettingError(
+                "converged_yaw_sigma_rad",
+                f"{self.converged_yaw_sigma_rad} must be below initial_yaw_sigma_rad "
+                f"{self.initial_yaw_sigma_rad}, or the filter reports convergence at reset",
+            )
+
+    def initial_covariance(self) -> FloatArray:
+        """P0 = diag of the squared initial sigmas."""
+        sig = np.empty(N_EKF_STATE)
+        sig[[_I.NORTH, _I.EAST]] = self.initial_position_sigma_m
+        sig[_I.YAW] = self.initial_yaw_sigma_rad
+        sig[_I.SURGE] = self.initial_surge_sigma_m_s
+        sig[_I.YAW_RATE] = self.initial_yaw_rate_sigma_rad_s
+        sig[_I.GYRO_BIAS] = self.initial_gyro_bias_sigma_rad_s
+        sig[[_I.CURRENT_NORTH, _I.CURRENT_EAST]] = self.initial_current_sigma_m_s
+        out: FloatArray = np.diag(sig * sig)
+        return out
+
+    def process_noise_density(self) -> FloatArray:
+        """Q_c: the continuous white-noise spectral densities on the state derivatives."""
+        q = np.zeros(N_EKF_STATE)
+        q[_I.SURGE] = self.surge_accel_noise_m_s2_rthz
+        q[_I.YAW_RATE] = self.yaw_accel_noise_rad_s2_rthz
+        q[_I.GYRO_BIAS] = self.gyro_bias_random_walk_rad_s_rths
+        q[[_I.CURRENT_NORTH, _I.CURRENT_EAST]] = self.current_random_walk_m_s_rths
+        out: FloatArray = np.diag(q * q)
+        return out
+
+
+@dataclass(frozen=True)
+class UpdateResult:
+    """Outcome of one measurement update."""
+
+    accepted: bool
+    reason: str
+    """:data:`ACCEPTED`, :data:`REJECTED_INVALID` or :data:`REJECTED_GATE`."""
+    innovation: FloatArray
+    """z - h(x) before the update (NaN for an invalid measurement)."""
+    nis: float
+    """Normalised innovation squared y^T S^-1 y (NaN for an invalid measurement)."""
+
+
+@dataclass(frozen=True)
+class KindStats:
+    """Counts of one measurement kind since construction."""
+
+    accepted: int = 0
+    rejected_invalid: int = 0
+    rejected_gate: int = 0
+
+    @property
+    def rejected(self) -> int:
+        """All rejections, invalid and gated."""
+        return self.rejected_invalid + self.rejected_gate
+
+
+@dataclass(frozen=True)
+class NavState:
+    """The filter's estimate, local NED about home, with 1-sigma uncertainties."""
+
+    north_m: float
+    east_m: float
+    yaw_rad: float
+    """Heading from north, clockwise, in [-pi, pi)."""
+    surge_m_s: float
+    """Surge speed through the water."""
+    yaw_rate_rad_s: float
+    gyro_bias_rad_s: float
+    current_north_m_s: float
+    current_east_m_s: float
+    north_sigma_m: float
+    east_sigma_m: float
+    position_sigma_m: float
+    """Semi-major axis of the 1-sigma position ellipse."""
+    yaw_sigma_rad: float
+    surge_sigma_m_s: float
+    yaw_rate_sigma_rad_s: float
+    gyro_bias_sigma_rad_s: float
+    current_north_sigma_m_s: float
+    current_east_sigma_m_s: float
+    converged: bool
+
+    def mpc_state(self) -> FloatArray:
+        """The MPC's state [n, e, psi, u, r] (eq. 8)."""
+        return np.array(
+            [self.north_m, self.east_m, self.yaw_rad, self.surge_m_s, self.yaw_rate_rad_s]
+        )
+
+    def current_m_s(self) -> FloatArray:
+        """The estimated water current [c_n, c_e], m/s."""
+        return np.array([self.current_north_m_s, self.current_east_m_s])
+
+
+def continuous_dynamics(model: ModelParams, state: FloatArray, tau: FloatArray) -> FloatArray:
+    """f(x, tau) of the EKF's process model: eq. 8 plus the current; b_g, c constant."""
+    xdot = np.zeros(N_EKF_STATE)
+    xdot[_MODEL] = dynamics(model, state[_MODEL], tau)
+    xdot[_I.NORTH] += state[_I.CURRENT_NORTH]
+    xdot[_I.EAST] += state[_I.CURRENT_EAST]
+    return xdot
+
+
+def continuous_jacobian(model: ModelParams, state: FloatArray) -> FloatArray:
+    """df/dx of :func:`continuous_dynamics` (the model's analytic eq. 8 Jacobian + current)."""
+    A = np.zeros((N_EKF_STATE, N_EKF_STATE))
+    A[_MODEL, _MODEL] = jacobians(model, state[_MODEL])[0]
+    A[_I.NORTH, _I.CURRENT_NORTH] = 1.0
+    A[_I.EAST, _I.CURRENT_EAST] = 1.0
+    return A
+
+
+def _substeps(dt_s: float, max_substep_s: float) -> int:
+    return max(1, math.ceil(dt_s / max_substep_s - 1e-9))
+
+
+def predict_state(
+    model: ModelParams, state: FloatArray, tau: FloatArray, dt_s: float, max_substep_s: float
+) -> tuple[FloatArray, FloatArray]:
+    """(x(t + dt), F = dx(t + dt)/dx(t)) by RK4 in equal substeps of at most max_substep_s.
+
+    F is the exact derivative of the RK4 map: for k1..k4 at the stage points x_i with
+    stage Jacobians J_i = A(x_i) (I + c_i h J_(i-1)), F_h = I + h/6 (J1 + 2 J2 + 2 J3 + J4).
+    dt_s = 0 returns the state and the identity.
+    """
+    x, F, _ = _propagate(model, state, tau, dt_s, max_substep_s, None)
+    return x, F
+
+
+def _propagate(
+    model: ModelParams,
+    state: FloatArray,
+    tau: FloatArray,
+    dt_s: float,
+    max_substep_s: float,
+    covariance_and_noise: tuple[FloatArray, FloatArray] | None,
+) -> tuple[FloatArray, FloatArray, FloatArray | None]:
+    x = np.array(state, dtype=np.float64)
+    eye = np.eye(N_EKF_STATE)
+    F_total = eye.copy()
+    P = None if covariance_and_noise is None else covariance_and_noise[0].copy()
+    if dt_s == 0.0:
+        return x, F_total, P
+    n = _substeps(dt_s, max_substep_s)
+    h = dt_s / n
+    for _ in range(n):
+        k1 = continuous_dynamics(model, x, tau)
+        J1 = continuous_jacobian(model, x)
+        x2 = x + 0.5 * h * k1
+        k2 = continuous_dynamics(model, x2, tau)
+        J2 = continuous_jacobian(model, x2) @ (eye + 0.5 * h * J1)
+        x3 = x + 0.5 * h * k2
+        k3 = continuous_dynamics(model, x3, tau)
+        J3 = continuous_jacobian(model, x3) @ (eye + 0.5 * h * J2)
+        x4 = x + h * k3
+        k4 = continuous_dynamics(model, x4, tau)
+        J4 = continuous_jacobian(model, x4) @ (eye + h * J3)
+        x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        F = eye + (h / 6.0) * (J1 + 2.0 * J2 + 2.0 * J3 + J4)
+        F_total = F @ F_total
+        if P is not None and covariance_and_noise is not None:
+            Qc = covariance_and_noise[1]
+            P = F @ P @ F.T + (0.5 * h) * (F @ Qc @ F.T + Qc)
+    return x, F_total, P
+
+
+def _position_sigma(P_pos: FloatArray) -> float:
+    """Semi-major axis of the 1-sigma ellipse of a 2x2 covariance (its largest eigenvalue)."""
+    a, b, d = float(P_pos[0, 0]), float(P_pos[0, 1]), float(P_pos[1, 1])
+    half_trace = 0.5 * (a + d)
+    root = math.sqrt(max(0.0, 0.25 * (a - d) ** 2 + b * b))
+    return math.sqrt(max(0.0, half_trace + root))
+
+
+class Ekf:
+    """The navigation EKF: predict with the model under the commanded wrench, update from
+    position fixes, heading and the z gyro, each gated by its chi-square NIS test.
+
+    Pure: it takes explicit dt and measurement values, never a clock or a socket.
+    """
+
+    def __init__(self, model: ModelParams, settings: EkfSettings) -> None:
+        self.model = model
+        self.settings = settings
+        self._Qc = settings.process_noise_density()
+        self._gate = {
+            dim: float(scipy.stats.chi2.ppf(settings.gate_probability, dim)) for dim in (1, 2)
+        }
+        self._counts: dict[MeasurementKind, list[int]] = {
+            kind: [0, 0, 0]
+            for kind in (MeasurementKind.POSITION, MeasurementKind.HEADING, MeasurementKind.GYRO)
+        }
+        self._x = np.zeros(N_EKF_STATE)
+        self._P = settings.initial_covariance()
+        self.reset()
+
+    def reset(self, state: FloatArray | None = None, covariance: FloatArray | None = None) -> None:
+        """Restart from ``state`` (default zeros) and ``covariance`` (default P0 of settings).
+
+        The statistics are kept.
+        """
+        x = np.zeros(N_EKF_STATE) if state is None else np.array(state, dtype=np.float64)
+        P = (
+            self.settings.initial_covariance()
+            if covariance is None
+            else np.array(covariance, dtype=np.float64)
+        )
+        if x.shape != (N_EKF_STATE,):
+            raise DimensionError(f"state must have shape ({N_EKF_STATE},), got {x.shape}")
+        if P.shape != (N_EKF_STATE, N_EKF_STATE):
+            raise DimensionError(
+                f"covariance must have shape ({N_EKF_STATE}, {N_EKF_STATE}), got {P.shape}"
+            )
+        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(P))):
+            raise EstimatorError("state and covariance must be finite")
+        x[_I.YAW] = wrap_pi(float(x[_I.YAW]))
+        self._x = x
+        self._P = 0.5 * (P + P.T)
+
+    def predict(self, dt_s: float, tau: FloatArray) -> None:
+        """Advance the estimate by ``dt_s`` (>= 0, vehicle time) under the wrench tau held."""
+        if not (math.isfinite(dt_s) and dt_s >= 0.0):
+            raise EstimatorError(f"dt_s must be finite and >= 0, got {dt_s}")
+        tau = np.asarray(tau, dtype=np.float64)
+        if tau.shape != (N_INPUT,):
+            raise DimensionError(f"tau must have shape ({N_INPUT},), got {tau.shape}")
+        if not np.all(np.isfinite(tau)):
+            raise EstimatorError(f"tau must be finite, got {tau}")
+        if dt_s == 0.0:
+            return
+        x, _, P = _propagate(
+            self.model, self._x, tau, dt_s, self.settings.max_substep_s, (self._P, self._Qc)
+        )
+        assert P is not None
+        x[_I.YAW] = wrap_pi(float(x[_I.YAW]))
+        self._x = x
+        self._P = 0.5 * (P + P.T)
+
+    def update_position(
+        self, north_m: float, east_m: float, sigma_m: float | None = None
+    ) -> UpdateResult:
+        """Fuse a position fix (m, local NED) with 1-sigma ``sigma_m`` per axis."""
+        sigma = self.settings.position_sigma_m if sigma_m is None else sigma_m
+        if not _valid(north_m, east_m, sigma=sigma):
+            return self._reject_invalid(MeasurementKind.POSITION, 2)
+        return self._update(
+            MeasurementKind.POSITION,
+            position_innovation(self._x, self._P, north_m, east_m, sigma),
+        )
+
+    def update_heading(self, yaw_rad: float, sigma_rad: float | None = None) -> UpdateResult:
+        """Fuse a heading (rad from north, clockwise: ATTITUDE yaw or heading_from_mag)."""
+        sigma = self.settings.yaw_sigma_rad if sigma_rad is None else sigma_rad
+        if not _valid(yaw_rad, sigma=sigma):
+            return self._reject_invalid(MeasurementKind.HEADING, 1)
+        return self._update(
+            MeasurementKind.HEADING, heading_innovation(self._x, self._P, yaw_rad, sigma)
+        )
+
+    def update_gyro(self, yaw_rate_rad_s: float, sigma_rad_s: float | None = None) -> UpdateResult:
+        """Fuse a raw z gyro sample (rad/s), which reads r + b_g."""
+        sigma = self.settings.gyro_sigma_rad_s if sigma_rad_s is None else sigma_rad_s
+        if not _valid(yaw_rate_rad_s, sigma=sigma):
+            return self._reject_invalid(MeasurementKind.GYRO, 1)
+        return self._update(
+            MeasurementKind.GYRO, gyro_innovation(self._x, self._P, yaw_rate_rad_s, sigma)
+        )
+
+    def _reject_invalid(self, kind: MeasurementKind, dim: int) -> UpdateResult:
+        self._counts[kind][1] += 1
+        return UpdateResult(False, REJECTED_INVALID, np.full(dim, math.nan), math.nan)
+
+    def _update(self, kind: MeasurementKind, inn: Innovation) -> UpdateResult:
+        y, S, H = inn
+        S_inv = np.linalg.inv(S)
+        nis = float(y @ S_inv @ y)
+        if not nis <= self._gate[len(y)]:
+            self._counts[kind][2] += 1
+            return UpdateResult(False, REJECTED_GATE, y, nis)
+        PHt = self._P @ H.T
+        K = PHt @ S_inv
+        x = self._x + K @ y
+        x[_I.YAW] = wrap_pi(float(x[_I.YAW]))
+        P = self._P - K @ PHt.T
+        self._x = x
+        self._P = 0.5 * (P + P.T)
+        self._counts[kind][0] += 1
+        return UpdateResult(True, ACCEPTED, y, nis)
+
+    @property
+    def state(self) -> FloatArray:
+        """A copy of x = [n, e, psi, u, r, b_g, c_n, c_e] (index with :class:`EkfIndex`)."""
+        return self._x.copy()
+
+    @property
+    def covariance(self) -> FloatArray:
+        """A copy of the 8x8 state covariance P."""
+        return self._P.copy()
+
+    @property
+    def position_sigma_m(self) -> float:
+        """Semi-major axis of the 1-sigma horizontal position ellipse, m."""
+        return _position_sigma(self._P[:2, :2])
+
+    @property
+    def heading_sigma_rad(self) -> float:
+        """1-sigma of the heading, rad."""
+        return math.sqrt(float(self._P[_I.YAW, _I.YAW]))
+
+    def converged(self) -> bool:
+        """Position and heading sigmas both below the settings' convergence thresholds."""
+        s = self.settings
+        return (
+            self.position_sigma_m < s.converged_position_sigma_m
+            and self.heading_sigma_rad < s.converged_yaw_sigma_rad
+        )
+
+    @property
+    def stats(self) -> Mapping[MeasurementKind, KindStats]:
+        """Accepted and rejected counts per measurement kind (a snapshot)."""
+        return {kind: KindStats(*c) for kind, c in self._counts.items()}
+
+    def nav_state(self) -> NavState:
+        """The estimate and its 1-sigma uncertainties as a frozen, named value."""
+        x = self._x
+        sig = np.sqrt(np.maximum(np.diag(self._P), 0.0))
+        return NavState(
+            north_m=float(x[_I.NORTH]),
+            east_m=float(x[_I.EAST]),
+            yaw_rad=float(x[_I.YAW]),
+            surge_m_s=float(x[_I.SURGE]),
+            yaw_rate_rad_s=float(x[_I.YAW_RATE]),
+            gyro_bias_rad_s=float(x[_I.GYRO_BIAS]),
+            current_north_m_s=float(x[_I.CURRENT_NORTH]),
+            current_east_m_s=float(x[_I.CURRENT_EAST]),
+            north_sigma_m=float(sig[_I.NORTH]),
+            east_sigma_m=float(sig[_I.EAST]),
+            position_sigma_m=self.position_sigma_m,
+            yaw_sigma_rad=float(sig[_I.YAW]),
+            surge_sigma_m_s=float(sig[_I.SURGE]),
+            yaw_rate_sigma_rad_s=float(sig[_I.YAW_RATE]),
+            gyro_bias_sigma_rad_s=float(sig[_I.GYRO_BIAS]),
+            current_north_sigma_m_s=float(sig[_I.CURRENT_NORTH]),
+            current_east_sigma_m_s=float(sig[_I.CURRENT_EAST]),
+            converged=self.converged(),
+        )
+
+
+def _valid(*values: float, sigma: float) -> bool:
+    return all(math.isfinite(v) for v in values) and math.isfinite(sigma) and sigma > 0.0
