@@ -12,9 +12,15 @@ under the commanded wrench tau = [F_u, F_r], with white noises w of the spectral
 densities of :class:`EkfSettings`. The prediction integrates this with classic RK4 in
 substeps of at most ``max_substep_s``; its transition matrix F is the exact derivative
 of that RK4 map (the chain rule through the four stages, with the model's analytic
-df/dx), and the discrete process noise of a substep h is the trapezoidal
-Q_d = (F Q_c F^T + Q_c) h / 2. Updates are the standard EKF update with chi-square
-innovation gating.
+df/dx), and the discrete process noise of a substep h is the integral
+int_0^h e^(A s) Q_c e^(A^T s) ds to third order in h, with A = df/dx at its start::
+
+    Q_d = Q_c h + (A Q_c + Q_c A^T) h^2 / 2 + A Q_c A^T h^3 / 3
+
+The h^3 term matters: heading and position are measured so often that the variance a
+white acceleration puts on them in one substep (q^2 h^3 / 3) is what their estimate
+error is made of; the trapezoidal (F Q_c F^T + Q_c) h / 2 overstates it 1.5 times.
+Updates are the standard EKF update with chi-square innovation gating.
 """
 
 from __future__ import annotations
@@ -26,211 +32,29 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.stats
 
-from asr_autopilot.errors import AsrError, DimensionError, SettingError
+from asr_autopilot.errors import DimensionError
 from asr_autopilot.estimation.measurements import (
+    ACCEPTED,
     N_EKF_STATE,
+    REJECTED_GATE,
+    REJECTED_INVALID,
     EkfIndex,
+    EstimatorError,
     FloatArray,
     Innovation,
+    KindStats,
     MeasurementKind,
+    UpdateResult,
     gyro_innovation,
     heading_innovation,
     position_innovation,
     wrap_pi,
 )
+from asr_autopilot.estimation.settings import EkfSettings
 from asr_autopilot.model import N_INPUT, ModelParams, dynamics, jacobians
-from asr_autopilot.schema import param
 
 _I = EkfIndex
 _MODEL = slice(0, 5)  # [n, e, psi, u, r]: the model's state, eq. 8
-
-#: ``UpdateResult.reason`` of an accepted measurement.
-ACCEPTED = "accepted"
-#: ``UpdateResult.reason`` of a NaN/inf measurement or a non-positive/non-finite sigma.
-REJECTED_INVALID = "invalid"
-#: ``UpdateResult.reason`` of a measurement whose NIS exceeds the chi-square gate.
-REJECTED_GATE = "gate"
-
-
-class EstimatorError(AsrError, ValueError):
-    """An estimator was called with an argument it cannot use (e.g. a negative dt)."""
-
-
-@dataclass(frozen=True)
-class EkfSettings:
-    """Process noise, initial covariance, measurement defaults, gates and convergence."""
-
-    surge_accel_noise_m_s2_rthz: float = param(
-        0.01,
-        unit="m/s^2/sqrt(Hz)",
-        doc="w_u: white surge acceleration the model does not explain (model error)",
-        lo=0.0,
-        lo_open=True,
-        hi=10.0,
-    )
-    yaw_accel_noise_rad_s2_rthz: float = param(
-        0.02,
-        unit="rad/s^2/sqrt(Hz)",
-        doc="w_r: white yaw acceleration the model does not explain (model error)",
-        lo=0.0,
-        lo_open=True,
-        hi=10.0,
-    )
-    gyro_bias_random_walk_rad_s_rths: float = param(
-        1e-5,
-        unit="rad/s/sqrt(s)",
-        doc="w_b: random walk of the z gyro bias",
-        lo=0.0,
-        hi=1.0,
-    )
-    current_random_walk_m_s_rths: float = param(
-        1e-4,
-        unit="m/s/sqrt(s)",
-        doc="w_c: random walk of each current component",
-        lo=0.0,
-        hi=1.0,
-    )
-    initial_position_sigma_m: float = param(
-        10.0, unit="m", doc="1-sigma of north and east at reset", lo=0.0, lo_open=True, hi=1e5
-    )
-    initial_yaw_sigma_rad: float = param(
-        math.pi, unit="rad", doc="1-sigma of heading at reset", lo=0.0, lo_open=True, hi=10.0
-    )
-    initial_surge_sigma_m_s: float = param(
-        0.3, unit="m/s", doc="1-sigma of surge speed at reset", lo=0.0, lo_open=True, hi=10.0
-    )
-    initial_yaw_rate_sigma_rad_s: float = param(
-        0.3, unit="rad/s", doc="1-sigma of yaw rate at reset", lo=0.0, lo_open=True, hi=10.0
-    )
-    initial_gyro_bias_sigma_rad_s: float = param(
-        0.02, unit="rad/s", doc="1-sigma of the gyro bias at reset", lo=0.0, lo_open=True, hi=1.0
-    )
-    initial_current_sigma_m_s: float = param(
-        0.1,
-        unit="m/s",
-        doc="1-sigma of each current component at reset",
-        lo=0.0,
-        lo_open=True,
-        hi=10.0,
-    )
-    position_sigma_m: float = param(
-        0.02,
-        unit="m",
-        doc="default 1-sigma per axis of a position fix (when the caller gives none)",
-        lo=0.0,
-        lo_open=True,
-        hi=1e3,
-    )
-    yaw_sigma_rad: float = param(
-        0.01,
-        unit="rad",
-        doc="default 1-sigma of a heading measurement",
-        lo=0.0,
-        lo_open=True,
-        hi=10.0,
-    )
-    gyro_sigma_rad_s: float = param(
-        0.002,
-        unit="rad/s",
-        doc="default 1-sigma of a z gyro sample",
-        lo=0.0,
-        lo_open=True,
-        hi=10.0,
-    )
-    gate_probability: float = param(
-        0.9973,
-        unit="-",
-        doc="chi-square gate: reject when the NIS exceeds this quantile for the dimension",
-        lo=0.5,
-        hi=0.999999,
-    )
-    converged_position_sigma_m: float = param(
-        0.1,
-        unit="m",
-        doc="converged() needs the position semi-major 1-sigma below this",
-        lo=0.0,
-        lo_open=True,
-        hi=1e3,
-    )
-    converged_yaw_sigma_rad: float = param(
-        0.05,
-        unit="rad",
-        doc="converged() needs the heading 1-sigma below this",
-        lo=0.0,
-        lo_open=True,
-        hi=10.0,
-    )
-    max_substep_s: float = param(
-        0.05,
-        unit="s",
-        doc="longest RK4 substep of the prediction (longer dt are split)",
-        lo=0.0,
-        lo_open=True,
-        hi=1.0,
-    )
-
-    def __post_init__(self) -> None:
-        if not self.converged_position_sigma_m < self.initial_position_sigma_m:
-            raise SettingError(
-                "converged_position_sigma_m",
-                f"{self.converged_position_sigma_m} must be below initial_position_sigma_m "
-                f"{self.initial_position_sigma_m}, or the filter reports convergence at reset",
-            )
-        if not self.converged_yaw_sigma_rad < self.initial_yaw_sigma_rad:
-            raise SettingError(
-                "converged_yaw_sigma_rad",
-                f"{self.converged_yaw_sigma_rad} must be below initial_yaw_sigma_rad "
-                f"{self.initial_yaw_sigma_rad}, or the filter reports convergence at reset",
-            )
-
-    def initial_covariance(self) -> FloatArray:
-        """P0 = diag of the squared initial sigmas."""
-        sig = np.empty(N_EKF_STATE)
-        sig[[_I.NORTH, _I.EAST]] = self.initial_position_sigma_m
-        sig[_I.YAW] = self.initial_yaw_sigma_rad
-        sig[_I.SURGE] = self.initial_surge_sigma_m_s
-        sig[_I.YAW_RATE] = self.initial_yaw_rate_sigma_rad_s
-        sig[_I.GYRO_BIAS] = self.initial_gyro_bias_sigma_rad_s
-        sig[[_I.CURRENT_NORTH, _I.CURRENT_EAST]] = self.initial_current_sigma_m_s
-        out: FloatArray = np.diag(sig * sig)
-        return out
-
-    def process_noise_density(self) -> FloatArray:
-        """Q_c: the continuous white-noise spectral densities on the state derivatives."""
-        q = np.zeros(N_EKF_STATE)
-        q[_I.SURGE] = self.surge_accel_noise_m_s2_rthz
-        q[_I.YAW_RATE] = self.yaw_accel_noise_rad_s2_rthz
-        q[_I.GYRO_BIAS] = self.gyro_bias_random_walk_rad_s_rths
-        q[[_I.CURRENT_NORTH, _I.CURRENT_EAST]] = self.current_random_walk_m_s_rths
-        out: FloatArray = np.diag(q * q)
-        return out
-
-
-@dataclass(frozen=True)
-class UpdateResult:
-    """Outcome of one measurement update."""
-
-    accepted: bool
-    reason: str
-    """:data:`ACCEPTED`, :data:`REJECTED_INVALID` or :data:`REJECTED_GATE`."""
-    innovation: FloatArray
-    """z - h(x) before the update (NaN for an invalid measurement)."""
-    nis: float
-    """Normalised innovation squared y^T S^-1 y (NaN for an invalid measurement)."""
-
-
-@dataclass(frozen=True)
-class KindStats:
-    """Counts of one measurement kind since construction."""
-
-    accepted: int = 0
-    rejected_invalid: int = 0
-    rejected_gate: int = 0
-
-    @property
-    def rejected(self) -> int:
-        """All rejections, invalid and gated."""
-        return self.rejected_invalid + self.rejected_gate
 
 
 @dataclass(frozen=True)
@@ -338,7 +162,8 @@ def _propagate(
         F_total = F @ F_total
         if P is not None and covariance_and_noise is not None:
             Qc = covariance_and_noise[1]
-            P = F @ P @ F.T + (0.5 * h) * (F @ Qc @ F.T + Qc)
+            AQc = J1 @ Qc
+            P = F @ P @ F.T + h * Qc + (0.5 * h * h) * (AQc + AQc.T) + (h**3 / 3.0) * (AQc @ J1.T)
     return x, F_total, P
 
 
@@ -450,7 +275,12 @@ class Ekf:
 
     def _update(self, kind: MeasurementKind, inn: Innovation) -> UpdateResult:
         y, S, H = inn
-        S_inv = np.linalg.inv(S)
+        # 1x1 and 2x2 S: the closed-form inverse is exact and much cheaper than LAPACK's.
+        if len(y) == 1:
+            S_inv = np.array([[1.0 / float(S[0, 0])]])
+        else:
+            a, b, c, d = float(S[0, 0]), float(S[0, 1]), float(S[1, 0]), float(S[1, 1])
+            S_inv = np.array([[d, -b], [-c, a]]) / (a * d - b * c)
         nis = float(y @ S_inv @ y)
         if not nis <= self._gate[len(y)]:
             self._counts[kind][2] += 1
@@ -468,12 +298,14 @@ class Ekf:
     @property
     def state(self) -> FloatArray:
         """A copy of x = [n, e, psi, u, r, b_g, c_n, c_e] (index with :class:`EkfIndex`)."""
-        return self._x.copy()
+        out: FloatArray = self._x.copy()
+        return out
 
     @property
     def covariance(self) -> FloatArray:
         """A copy of the 8x8 state covariance P."""
-        return self._P.copy()
+        out: FloatArray = self._P.copy()
+        return out
 
     @property
     def position_sigma_m(self) -> float:

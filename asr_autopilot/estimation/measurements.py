@@ -3,18 +3,34 @@
 Each model returns an :class:`Innovation`: the innovation y = z - h(x), its covariance
 S = H P H^T + R and the Jacobian H = dh/dx, for the state x and covariance P given.
 Heading innovations are the shortest signed difference, wrapped to [-pi, pi).
+Also here: what an update reports (:class:`UpdateResult`, :class:`KindStats`), shared
+by the EKF and the depth filter.
 """
 
 from __future__ import annotations
 
 import enum
 import math
+from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
 
+from asr_autopilot.errors import AsrError
+
 FloatArray = npt.NDArray[np.float64]
+
+#: ``UpdateResult.reason`` of an accepted measurement.
+ACCEPTED = "accepted"
+#: ``UpdateResult.reason`` of a NaN/inf measurement or a non-positive/non-finite sigma.
+REJECTED_INVALID = "invalid"
+#: ``UpdateResult.reason`` of a measurement whose NIS exceeds the chi-square gate.
+REJECTED_GATE = "gate"
+
+
+class EstimatorError(AsrError, ValueError):
+    """An estimator was called with an argument it cannot use (e.g. a negative dt)."""
 
 
 class EkfIndex(enum.IntEnum):
@@ -112,3 +128,30 @@ def gyro_innovation(
     )
     S = H @ covariance @ H.T + sigma_rad_s * sigma_rad_s
     return Innovation(y, S, H)
+
+
+@dataclass(frozen=True)
+class UpdateResult:
+    """Outcome of one measurement update."""
+
+    accepted: bool
+    reason: str
+    """:data:`ACCEPTED`, :data:`REJECTED_INVALID` or :data:`REJECTED_GATE`."""
+    innovation: FloatArray
+    """z - h(x) before the update (NaN for an invalid measurement)."""
+    nis: float
+    """Normalised innovation squared y^T S^-1 y (NaN for an invalid measurement)."""
+
+
+@dataclass(frozen=True)
+class KindStats:
+    """Counts of one measurement kind since construction."""
+
+    accepted: int = 0
+    rejected_invalid: int = 0
+    rejected_gate: int = 0
+
+    @property
+    def rejected(self) -> int:
+        """All rejections, invalid and gated."""
+        return self.rejected_invalid + self.rejected_gate

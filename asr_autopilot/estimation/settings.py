@@ -1,0 +1,180 @@
+"""Settings of the navigation EKF: process noise, initial covariance, gates, convergence.
+
+Each setting is declared with :func:`asr_autopilot.schema.param` (unit, range, meaning);
+the process noises are the spectral densities of the white noises of the model in
+:mod:`asr_autopilot.estimation.ekf`.
+
+Tuning of the defaults. The model-error accelerations (0.03 m/s^2/sqrt(Hz) surge,
+0.05 rad/s^2/sqrt(Hz) yaw) were chosen so that the filter stays consistent against a
+truth whose model differs the way asr-sitl's default plant does (M_u x 1.1, M_r x 1.15,
+damping x 0.9) on top of a white disturbance of 0.02 / 0.05: mean NEES 5.6-8.5 over 20
+runs with a 15 s fix outage and no outage sample outside the 3-sigma ellipse; a filter
+at the truth's own 0.02 / 0.05 reached NEES 12 at the end of the outage with 3 % of
+the outage samples outside the ellipse. The random walks are
+small because the gyro bias and the current are constant over a run: 1e-5 rad/s/sqrt(s)
+lets the bias drift 0.6 mrad/s in an hour, 1e-4 m/s/sqrt(s) the current 6 mm/s.
+Measurement defaults are the pool sensor profile's (config/sensors/pool.toml).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from asr_autopilot.errors import SettingError
+from asr_autopilot.estimation.measurements import N_EKF_STATE, EkfIndex, FloatArray
+from asr_autopilot.schema import param
+
+_I = EkfIndex
+
+
+@dataclass(frozen=True)
+class EkfSettings:
+    """Process noise, initial covariance, measurement defaults, gates and convergence."""
+
+    surge_accel_noise_m_s2_rthz: float = param(
+        0.03,
+        unit="m/s^2/sqrt(Hz)",
+        doc="w_u: white surge acceleration the model does not explain (model error)",
+        lo=0.0,
+        lo_open=True,
+        hi=10.0,
+    )
+    yaw_accel_noise_rad_s2_rthz: float = param(
+        0.05,
+        unit="rad/s^2/sqrt(Hz)",
+        doc="w_r: white yaw acceleration the model does not explain (model error)",
+        lo=0.0,
+        lo_open=True,
+        hi=10.0,
+    )
+    gyro_bias_random_walk_rad_s_rths: float = param(
+        1e-5,
+        unit="rad/s/sqrt(s)",
+        doc="w_b: random walk of the z gyro bias",
+        lo=0.0,
+        hi=1.0,
+    )
+    current_random_walk_m_s_rths: float = param(
+        1e-4,
+        unit="m/s/sqrt(s)",
+        doc="w_c: random walk of each current component",
+        lo=0.0,
+        hi=1.0,
+    )
+    initial_position_sigma_m: float = param(
+        10.0, unit="m", doc="1-sigma of north and east at reset", lo=0.0, lo_open=True, hi=1e5
+    )
+    initial_yaw_sigma_rad: float = param(
+        math.pi, unit="rad", doc="1-sigma of heading at reset", lo=0.0, lo_open=True, hi=10.0
+    )
+    initial_surge_sigma_m_s: float = param(
+        0.3, unit="m/s", doc="1-sigma of surge speed at reset", lo=0.0, lo_open=True, hi=10.0
+    )
+    initial_yaw_rate_sigma_rad_s: float = param(
+        0.3, unit="rad/s", doc="1-sigma of yaw rate at reset", lo=0.0, lo_open=True, hi=10.0
+    )
+    initial_gyro_bias_sigma_rad_s: float = param(
+        0.02, unit="rad/s", doc="1-sigma of the gyro bias at reset", lo=0.0, lo_open=True, hi=1.0
+    )
+    initial_current_sigma_m_s: float = param(
+        0.1,
+        unit="m/s",
+        doc="1-sigma of each current component at reset",
+        lo=0.0,
+        lo_open=True,
+        hi=10.0,
+    )
+    position_sigma_m: float = param(
+        0.02,
+        unit="m",
+        doc="default 1-sigma per axis of a position fix (when the caller gives none)",
+        lo=0.0,
+        lo_open=True,
+        hi=1e3,
+    )
+    yaw_sigma_rad: float = param(
+        0.01,
+        unit="rad",
+        doc="default 1-sigma of a heading measurement",
+        lo=0.0,
+        lo_open=True,
+        hi=10.0,
+    )
+    gyro_sigma_rad_s: float = param(
+        0.002,
+        unit="rad/s",
+        doc="default 1-sigma of a z gyro sample",
+        lo=0.0,
+        lo_open=True,
+        hi=10.0,
+    )
+    gate_probability: float = param(
+        0.9973,
+        unit="-",
+        doc="chi-square gate: reject when the NIS exceeds this quantile for the dimension",
+        lo=0.5,
+        hi=0.999999,
+    )
+    converged_position_sigma_m: float = param(
+        0.1,
+        unit="m",
+        doc="converged() needs the position semi-major 1-sigma below this",
+        lo=0.0,
+        lo_open=True,
+        hi=1e3,
+    )
+    converged_yaw_sigma_rad: float = param(
+        0.05,
+        unit="rad",
+        doc="converged() needs the heading 1-sigma below this",
+        lo=0.0,
+        lo_open=True,
+        hi=10.0,
+    )
+    max_substep_s: float = param(
+        0.05,
+        unit="s",
+        doc="longest RK4 substep of the prediction (longer dt are split)",
+        lo=0.0,
+        lo_open=True,
+        hi=1.0,
+    )
+
+    def __post_init__(self) -> None:
+        if not self.converged_position_sigma_m < self.initial_position_sigma_m:
+            raise SettingError(
+                "converged_position_sigma_m",
+                f"{self.converged_position_sigma_m} must be below initial_position_sigma_m "
+                f"{self.initial_position_sigma_m}, or the filter reports convergence at reset",
+            )
+        if not self.converged_yaw_sigma_rad < self.initial_yaw_sigma_rad:
+            raise SettingError(
+                "converged_yaw_sigma_rad",
+                f"{self.converged_yaw_sigma_rad} must be below initial_yaw_sigma_rad "
+                f"{self.initial_yaw_sigma_rad}, or the filter reports convergence at reset",
+            )
+
+    def initial_covariance(self) -> FloatArray:
+        """P0 = diag of the squared initial sigmas."""
+        sig = np.empty(N_EKF_STATE)
+        sig[[_I.NORTH, _I.EAST]] = self.initial_position_sigma_m
+        sig[_I.YAW] = self.initial_yaw_sigma_rad
+        sig[_I.SURGE] = self.initial_surge_sigma_m_s
+        sig[_I.YAW_RATE] = self.initial_yaw_rate_sigma_rad_s
+        sig[_I.GYRO_BIAS] = self.initial_gyro_bias_sigma_rad_s
+        sig[[_I.CURRENT_NORTH, _I.CURRENT_EAST]] = self.initial_current_sigma_m_s
+        out: FloatArray = np.diag(sig * sig)
+        return out
+
+    def process_noise_density(self) -> FloatArray:
+        """Q_c: the continuous white-noise spectral densities on the state derivatives."""
+        q = np.zeros(N_EKF_STATE)
+        q[_I.SURGE] = self.surge_accel_noise_m_s2_rthz
+        q[_I.YAW_RATE] = self.yaw_accel_noise_rad_s2_rthz
+        q[_I.GYRO_BIAS] = self.gyro_bias_random_walk_rad_s_rths
+        q[[_I.CURRENT_NORTH, _I.CURRENT_EAST]] = self.current_random_walk_m_s_rths
+        out: FloatArray = np.diag(q * q)
+        return out
