@@ -135,7 +135,13 @@ class Allocator:
             residual = np.zeros(2)
             residual[list(axes)] = (tau - self.L @ thrust)[list(axes)]
             L_free = self.L[:, free]
-            if np.all(np.abs(residual) < 1e-12) or np.linalg.matrix_rank(L_free) < 2:
+            # fewer than two free jets cannot hold one axis while moving the other (and
+            # numpy < 2.3 refuses the rank of an empty matrix)
+            if (
+                np.all(np.abs(residual) < 1e-12)
+                or np.count_nonzero(free) < 2
+                or np.linalg.matrix_rank(L_free) < 2
+            ):
                 break
             step = np.zeros(len(self.thrusters))
             step[free] = np.linalg.pinv(L_free) @ residual

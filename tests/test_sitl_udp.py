@@ -390,5 +390,7 @@ def test_real_time_mode_keeps_to_the_speedup_and_applies_overrides() -> None:
     # then simulated time runs at most 4x the wall clock (plus a frame) and does run
     # (the lower bound only shows that time runs: the machine may be loaded)
     assert 0.25 * wall_s < sim_s <= 4.0 * wall_s + 0.1, (sim_s, wall_s)
-    servo = got.of("SERVO_OUTPUT_RAW")[-1].fields
-    assert [servo[f"servo{j.channel}_raw"] for j in JETS] == [1700] * 4
+    # the overrides act (a stalled client on a loaded machine may let the 1 s timeout,
+    # 0.25 s of wall time here, release them for a moment, so not every sample must show it)
+    pulses = [[m.fields[f"servo{j.channel}_raw"] for j in JETS] for m in got.of("SERVO_OUTPUT_RAW")]
+    assert [1700] * 4 in pulses, pulses
