@@ -98,7 +98,7 @@ def main(argv: list[str] | None = None) -> int:
             system_id=args.system_id,
         )
         if args.truth is not None:
-            truth = TruthWriter(args.truth, server.plant.TRUTH_COLUMNS)
+            truth = TruthWriter(args.truth, server.plant.truth_columns)
             server.truth = truth
     except (OSError, ValueError) as err:
         link.close()

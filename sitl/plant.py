@@ -93,7 +93,7 @@ class Plant:
     Pure: no clock, no I/O. Simulated time ``t_s`` advances only in :meth:`step`.
     """
 
-    TRUTH_COLUMNS: tuple[tuple[str, str], ...]
+    truth_columns: tuple[tuple[str, str], ...]
     """(name, unit) of every column of :meth:`truth_row`, in order."""
 
     def __init__(self, config: SitlConfig) -> None:
@@ -169,7 +169,7 @@ class Plant:
         self._thrust = list(self._cmd)  # actual thrust per jet, N (no thrust at t = 0)
         self._wrench = self._wrench_of(self._thrust)
 
-        self.TRUTH_COLUMNS = (
+        self.truth_columns = (
             ("t_s", "s"),
             ("north_m", "m"),
             ("east_m", "m"),
@@ -361,5 +361,5 @@ class Plant:
         return sum(abs(t) for t in self._thrust)
 
     def truth_row(self) -> tuple[float, ...]:
-        """The truth now, one value per column of :attr:`TRUTH_COLUMNS`."""
+        """The truth now, one value per column of :attr:`truth_columns`."""
         return (self.t_s, *self._x, *self._thrust, *map(float, self._pwm))

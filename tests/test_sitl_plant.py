@@ -345,10 +345,10 @@ def test_the_truth_row_has_one_value_per_column() -> None:
     plant = Plant(SITL)
     _run(plant, TURNING, 1.0)
     row = plant.truth_row()
-    names = [name for name, _unit in plant.TRUTH_COLUMNS]
-    assert len(row) == len(plant.TRUTH_COLUMNS)
+    names = [name for name, _unit in plant.truth_columns]
+    assert len(row) == len(plant.truth_columns)
     assert len(set(names)) == len(names)
-    assert all(unit for _name, unit in plant.TRUTH_COLUMNS)
+    assert all(unit for _name, unit in plant.truth_columns)
     values = dict(zip(names, row, strict=True))
     s = plant.state
     assert values["t_s"] == pytest.approx(1.0)
