@@ -10,7 +10,7 @@ from types import FrameType
 
 from asr_autopilot.config import config_dir
 from asr_autopilot.errors import AsrError
-from sitl.link import MavlinkEndpoint
+from asr_autopilot.mavlink_io import MavlinkEndpoint
 from sitl.server import SitlServer
 from sitl.settings import load_profile, load_sitl
 from sitl.truth import TruthWriter

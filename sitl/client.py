@@ -10,7 +10,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
-from sitl.link import Incoming, MavlinkEndpoint
+from asr_autopilot.mavlink_io import Incoming, MavlinkEndpoint
 
 UINT16_MAX = 65535
 MAV_TYPE_GCS = 6

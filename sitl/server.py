@@ -28,8 +28,8 @@ import time
 from collections.abc import Callable
 from typing import Any
 
+from asr_autopilot.mavlink_io import Incoming, MavlinkEndpoint
 from sitl import encode
-from sitl.link import Incoming, MavlinkEndpoint
 from sitl.overrides import RcOverrides
 from sitl.plant import Plant, PlantState
 from sitl.sensors import SensorSuite

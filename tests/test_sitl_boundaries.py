@@ -6,13 +6,15 @@ import ast
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-#: What sitl/ may use of asr_autopilot: settings machinery and the vehicle description.
+#: What sitl/ may use of asr_autopilot: settings machinery, the vehicle description and
+#: the MAVLink endpoint (I/O, not control).
 ALLOWED = {
     "asr_autopilot.schema",
     "asr_autopilot.errors",
     "asr_autopilot.config",
     "asr_autopilot.pwm",
     "asr_autopilot.allocation",
+    "asr_autopilot.mavlink_io",
 }
 
 
@@ -37,7 +39,7 @@ def test_the_autopilot_never_imports_sitl() -> None:
         assert not any(n.split(".")[0] == "sitl" for n in imports_of(path)), path
 
 
-def test_only_the_link_module_imports_pymavlink() -> None:
-    for path in sorted((ROOT / "sitl").glob("*.py")):
+def test_only_the_mavlink_io_module_imports_pymavlink() -> None:
+    for path in sorted([*(ROOT / "sitl").glob("*.py"), *(ROOT / "asr_autopilot").rglob("*.py")]):
         uses = any(n.startswith("pymavlink") for n in imports_of(path))
-        assert uses == (path.name == "link.py"), path.name
+        assert uses == (path.name == "mavlink_io.py"), path

@@ -1,8 +1,10 @@
-"""The SITL's MAVLink endpoint: the only module of ``sitl/`` that touches pymavlink.
+"""MAVLink endpoints: the one module of the project that touches pymavlink.
 
 One :class:`MavlinkEndpoint` owns one pymavlink connection (and with it pymavlink's
-module-level dialect state). Messages go out by name with keyword fields; messages
-come in as (type, fields) pairs, with undecodable bytes counted, never raised.
+module-level dialect state). Messages go out by name with keyword fields, optionally
+batched into one write; messages come in as :class:`Incoming`, with undecodable bytes
+counted, never raised. Both processes use it: the SITL for its I/O-board link, the
+autopilot for its vehicle and ground-station links.
 """
 
 from __future__ import annotations
