@@ -42,6 +42,7 @@ import osqp
 import scipy.sparse as sp
 
 from asr_autopilot.adaptive import AdaptiveSettings, adaptive_weights
+from asr_autopilot.angles import wrap_pi
 from asr_autopilot.errors import DimensionError, SettingError
 from asr_autopilot.model import (
     JACOBIAN_PATTERN_A,
@@ -63,11 +64,6 @@ _SPEED_ROWS_LIST = tuple(int(i) for i in _SPEED_ROWS)
 _INF = 1e30
 #: A constraint whose dual is larger than this (in cost units per constraint unit) is active.
 _ACTIVE_DUAL = 1e-7
-
-
-def _shortest_turn(angle_rad: float) -> float:
-    """``angle_rad`` wrapped to [-pi, pi): the scalar hot-path twin of trajectory.wrap_angle."""
-    return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
 
 
 class Output(str, enum.Enum):
@@ -471,7 +467,7 @@ class IncrementalMpc:
         # Heading continuous with the reference, so the error is the shortest turn.
         x0 = state.copy()
         ref_heading = float(reference[0, StateIndex.HEADING])
-        x0[StateIndex.HEADING] = ref_heading + _shortest_turn(
+        x0[StateIndex.HEADING] = ref_heading + wrap_pi(
             float(state[StateIndex.HEADING]) - ref_heading
         )
         x_free, theta_full = self.prediction(x0, tau0)

@@ -29,6 +29,7 @@ from typing import overload
 import numpy as np
 import numpy.typing as npt
 
+from asr_autopilot.angles import wrap_pi
 from asr_autopilot.errors import AsrError, DimensionError
 
 FloatArray = npt.NDArray[np.float64]
@@ -58,9 +59,7 @@ def wrap_angle(angle_rad: FloatArray | Sequence[float]) -> FloatArray: ...
 def wrap_angle(angle_rad: float | FloatArray | Sequence[float]) -> float | FloatArray:
     """Wrap an angle (rad) to [-pi, pi); scalars give a float, arrays an array."""
     if np.ndim(angle_rad) == 0:
-        wrapped = (float(angle_rad) + math.pi) % _TWO_PI - math.pi  # type: ignore[arg-type]
-        # % can round up to exactly 2 pi (e.g. for -1e-17); keep the interval half-open.
-        return wrapped - _TWO_PI if wrapped >= math.pi else wrapped
+        return wrap_pi(float(angle_rad))  # type: ignore[arg-type]
     angles = np.asarray(angle_rad, dtype=np.float64)
     wrapped_array = np.mod(angles + math.pi, _TWO_PI) - math.pi
     return np.where(wrapped_array >= math.pi, wrapped_array - _TWO_PI, wrapped_array)

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from asr_autopilot.angles import wrap_pi
 from sitl.plant import PlantState
 from sitl.settings import BatterySettings, SensorProfile
 
@@ -27,11 +28,6 @@ from sitl.settings import BatterySettings, SensorProfile
 GRAVITY_M_S2 = 9.80665
 #: Radius of the spherical earth of the flat-earth approximation, m (WGS-84 equatorial).
 EARTH_RADIUS_M = 6378137.0
-
-
-def wrap_pi(angle_rad: float) -> float:
-    """``angle_rad`` wrapped to [-pi, pi)."""
-    return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def ned_to_geodetic(

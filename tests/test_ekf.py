@@ -22,6 +22,7 @@ import numpy.typing as npt
 import pytest
 import scipy.stats
 
+from asr_autopilot.angles import wrap_pi
 from asr_autopilot.errors import ConfigError, DimensionError, SettingError
 from asr_autopilot.estimation import (
     ACCEPTED,
@@ -41,7 +42,6 @@ from asr_autopilot.estimation import (
     heading_from_mag,
     heading_innovation,
     predict_state,
-    wrap_pi,
 )
 from asr_autopilot.estimation.depth import GRAVITY_M_S2
 from asr_autopilot.model import ModelParams, rk4_step

@@ -15,6 +15,7 @@ ALLOWED = {
     "asr_autopilot.pwm",
     "asr_autopilot.allocation",
     "asr_autopilot.mavlink_io",
+    "asr_autopilot.angles",
 }
 
 

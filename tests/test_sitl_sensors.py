@@ -20,6 +20,7 @@ import scipy.stats
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from asr_autopilot.angles import wrap_pi
 from asr_autopilot.config import CONFIG_DIR_ENV
 from asr_autopilot.errors import ConfigError
 from sitl.plant import Plant, PlantState
@@ -29,7 +30,6 @@ from sitl.sensors import (
     SensorSuite,
     geodetic_to_ned,
     ned_to_geodetic,
-    wrap_pi,
 )
 from sitl.settings import BatterySettings, SensorProfile, load_profile, load_sitl
 

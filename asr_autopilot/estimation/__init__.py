@@ -35,7 +35,6 @@ from asr_autopilot.estimation.measurements import (
     heading_from_mag,
     heading_innovation,
     position_innovation,
-    wrap_pi,
 )
 from asr_autopilot.estimation.settings import EkfSettings
 
@@ -63,5 +62,4 @@ __all__ = [
     "heading_innovation",
     "position_innovation",
     "predict_state",
-    "wrap_pi",
 ]

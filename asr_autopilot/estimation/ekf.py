@@ -32,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.stats
 
+from asr_autopilot.angles import wrap_pi
 from asr_autopilot.errors import DimensionError
 from asr_autopilot.estimation.measurements import (
     ACCEPTED,
@@ -48,7 +49,6 @@ from asr_autopilot.estimation.measurements import (
     gyro_innovation,
     heading_innovation,
     position_innovation,
-    wrap_pi,
 )
 from asr_autopilot.estimation.settings import EkfSettings
 from asr_autopilot.model import N_INPUT, ModelParams, dynamics, jacobians

@@ -17,6 +17,7 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
+from asr_autopilot.angles import wrap_pi
 from asr_autopilot.errors import AsrError
 
 FloatArray = npt.NDArray[np.float64]
@@ -72,11 +73,6 @@ class Innovation(NamedTuple):
     innovation: FloatArray
     covariance: FloatArray
     jacobian: FloatArray
-
-
-def wrap_pi(angle_rad: float) -> float:
-    """``angle_rad`` wrapped to [-pi, pi)."""
-    return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def heading_from_mag(mag_x_gauss: float, mag_y_gauss: float) -> float:
