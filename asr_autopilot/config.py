@@ -183,6 +183,21 @@ def vehicle_file(doc: Mapping[str, Any], path: Path) -> Path:
     return vehicle_path
 
 
+def check_input_box(vehicle: VehicleConfig, mpc: MpcSettings, file: str) -> None:
+    """Refuse an MPC input box whose corners the vehicle's thrusters cannot produce."""
+    ok, corner = Allocator(vehicle.thrusters).wrench_box_is_allocatable(
+        np.asarray(mpc.tau_min), np.asarray(mpc.tau_max)
+    )
+    if not ok:
+        raise ConfigError(
+            file,
+            "mpc.tau_min/tau_max",
+            f"the thrusters of {vehicle.source} cannot produce the corner "
+            f"F_u = {corner[0]:g} N, F_r = {corner[1]:g} N m of the input box; "
+            "shrink the box or use sim.actuator = 'ideal'",
+        )
+
+
 def load_controller(path: str | Path) -> ControllerConfig:
     """Read and validate a controller file and the vehicle file it names."""
     path = Path(path)
@@ -195,17 +210,7 @@ def load_controller(path: str | Path) -> ControllerConfig:
     guidance = from_table(GuidanceSettings, doc.get("guidance", {}), file, "guidance")
     sim = from_table(SimSettings, doc.get("sim", {}), file, "sim")
     if sim.actuator == "thrusters":
-        ok, corner = Allocator(vehicle.thrusters).wrench_box_is_allocatable(
-            np.asarray(mpc.tau_min), np.asarray(mpc.tau_max)
-        )
-        if not ok:
-            raise ConfigError(
-                file,
-                "mpc.tau_min/tau_max",
-                f"the thrusters of {vehicle.source} cannot produce the corner "
-                f"F_u = {corner[0]:g} N, F_r = {corner[1]:g} N m of the input box; "
-                "shrink the box or use sim.actuator = 'ideal'",
-            )
+        check_input_box(vehicle, mpc, file)
     return ControllerConfig(
         mpc=mpc, adaptive=adaptive, guidance=guidance, sim=sim, vehicle=vehicle, source=file
     )

@@ -94,6 +94,35 @@ class ModelParams:
         )
 
 
+@dataclass(frozen=True)
+class SwayModel:
+    """The sway eq. 8 drops, for predictions that carry it (an extra state ``v``).
+
+    A turning sphere does not carry its velocity round with its heading: with eq. 5's
+    Coriolis terms for a diagonal mass matrix the water-relative velocity partly stays
+    behind as sway ``v`` (m/s, positive to starboard)::
+
+        v' = -k_v u r - (a + b|v|) v          u' = (eq. 7) + k_u v r
+        x' = u cos(theta) - v sin(theta)      y' = u sin(theta) + v cos(theta)
+
+    with k_v = M_u / M_v and k_u = M_v / M_u (both 1 for a sphere, whose added mass is
+    the same in every direction), a = d_v / M_v and b = Y_v / M_v.
+    """
+
+    coupling: float = param(
+        1.0, unit="-", doc="k_v = M_u / M_v: sway per unit of u r", lo=0.0, hi=100.0
+    )
+    surge_coupling: float = param(
+        1.0, unit="-", doc="k_u = M_v / M_u: surge per unit of v r", lo=0.0, hi=100.0
+    )
+    damping_per_s: float = param(
+        0.4, unit="1/s", doc="a = d_v / M_v: linear sway damping", lo=0.0, hi=100.0
+    )
+    quad_damping_per_m: float = param(
+        1.8, unit="1/m", doc="b = Y_v / M_v: quadratic sway damping", lo=0.0, hi=1000.0
+    )
+
+
 def _terminal_speed(force: float, lin: float, quad: float) -> float:
     magnitude = abs(force)
     if quad == 0.0:

@@ -19,14 +19,26 @@ Constraints (eq. 11 and Problem 1):
   prediction horizon (soft: the slack, weighted by rho, is what lets them give),
 * ``eps >= 0``.
 
-Linearisation: about the current state and the previous input, once per step, with the
-affine term of :func:`asr_autopilot.model.discretise`, and held over the horizon (eq. 10
-uses one Theta). The current state is chosen over the reference because the robot starts
+Linearisation (``linearisation = "state"``, the paper's): about the current state and
+the previous input, once per step, with the affine term of
+:func:`asr_autopilot.model.discretise`, and held over the horizon (eq. 10 uses one
+Theta). The current state is chosen over the reference because the robot starts
 metres and up to pi rad away from the reference in every one of the paper's cases: a
 model linearised at the reference would predict the response of a robot that is not
 there, while the current-state model is exact to first order where the first move, the
 only one applied, acts. With T = 0.05 s and Np = 15 the horizon is 0.75 s, short enough
 for the held heading linearisation.
+
+``linearisation = "plan"`` relinearises at every horizon step instead, about the
+previous step's optimal plan shifted by one step (its predicted states and wrenches;
+:mod:`asr_autopilot.linearise`), so Theta is built from Np different models. That keeps
+a longer horizon honest through turns, where cos and sin of a heading held for 1-2 s
+are far from the heading the robot will have. With no previous plan (the first step,
+after a failure) it falls back to the current state.
+
+Sway: given a :class:`~asr_autopilot.model.SwayModel`, the prediction carries a sixth
+state, the sway speed v (last, so indices 0-4 keep their meaning), with the Coriolis
+coupling eq. 8 drops; the cost and the limits still act on eqs. 8-9's five states.
 """
 
 from __future__ import annotations
@@ -44,20 +56,19 @@ import scipy.sparse as sp
 from asr_autopilot.adaptive import AdaptiveSettings, adaptive_weights
 from asr_autopilot.angles import wrap_pi
 from asr_autopilot.errors import DimensionError, SettingError
+from asr_autopilot.linearise import jacobian_pattern, linearise_along, state_size
 from asr_autopilot.model import (
-    JACOBIAN_PATTERN_A,
-    JACOBIAN_PATTERN_B,
     N_INPUT,
     N_STATE,
     ModelParams,
     StateIndex,
+    SwayModel,
     discretise,
 )
 from asr_autopilot.schema import param
 
 FloatArray = npt.NDArray[np.float64]
 
-_N_AUG = N_STATE + N_INPUT
 _SPEED_ROWS = (StateIndex.SURGE, StateIndex.YAW_RATE)
 _SPEED_ROWS_LIST = tuple(int(i) for i in _SPEED_ROWS)
 #: OSQP's infinity: bounds beyond it are treated as absent.
@@ -82,6 +93,13 @@ class MpcSettings:
     dt_s: float = param(0.05, unit="s", doc="T: control period", lo=0.001, hi=1.0)
     prediction_horizon: int = param(15, unit="steps", doc="Np: prediction horizon", lo=1, hi=200)
     control_horizon: int = param(8, unit="steps", doc="Nc: number of free moves", lo=1, hi=200)
+    linearisation: str = param(
+        "state",
+        unit="-",
+        doc="where the prediction model is linearised: state = once, about the current "
+        "state (eq. 10); plan = at every step, along the previous plan",
+        choices=("state", "plan"),
+    )
     output: str = param(
         "full",
         unit="-",
@@ -240,9 +258,14 @@ class IncrementalMpc:
         model: ModelParams,
         settings: MpcSettings,
         adaptive: AdaptiveSettings | None = None,
+        sway: SwayModel | None = None,
     ) -> None:
         self.model = model
         self.settings = settings
+        self.sway = sway
+        self.nx = state_size(sway)
+        self.n_aug = self.nx + N_INPUT
+        self._per_step = settings.linearisation == "plan" or sway is not None
         self.adaptive = adaptive if adaptive is not None else AdaptiveSettings()
         s = settings
         self.np_ = s.prediction_horizon
@@ -268,22 +291,25 @@ class IncrementalMpc:
         m = np.arange(self.nc)[None, :]
         self._toeplitz_idx = np.where(m <= j, j - m, self.np_)
         self._steps_t = np.arange(1, self.np_ + 1, dtype=np.float64) * s.dt_s
-        self._A_aug = np.zeros((_N_AUG, _N_AUG))
-        self._A_aug[N_STATE:, N_STATE:] = np.eye(N_INPUT)
-        self._W = np.zeros((self.np_ + 1, _N_AUG, N_INPUT + 2))
-        self._W[0, N_STATE:, :N_INPUT] = np.eye(N_INPUT)
-        self._blocks = np.zeros((self.np_ + 1, N_STATE, N_INPUT))  # block Np stays zero
+        nx = self.nx
+        self._A_aug = np.zeros((self.n_aug, self.n_aug))
+        self._A_aug[nx:, nx:] = np.eye(N_INPUT)
+        self._W = np.zeros((self.np_ + 1, self.n_aug, N_INPUT + 2))
+        self._W[0, nx:, :N_INPUT] = np.eye(N_INPUT)
+        self._blocks = np.zeros((self.np_ + 1, nx, N_INPUT))  # block Np stays zero
         # theta_full[(j, state), (m, input)] = blocks[toeplitz[j, m], state, input], as one
         # gather from the flat blocks array.
         jj, ss, mm, ii = np.meshgrid(
             np.arange(self.np_),
-            np.arange(N_STATE),
+            np.arange(nx),
             np.arange(self.nc),
             np.arange(N_INPUT),
             indexing="ij",
         )
-        flat = (self._toeplitz_idx[jj, mm] * N_STATE + ss) * N_INPUT + ii
-        self._theta_gather = flat.reshape(self.np_ * N_STATE, self.n_du)
+        flat = (self._toeplitz_idx[jj, mm] * nx + ss) * N_INPUT + ii
+        self._theta_gather = flat.reshape(self.np_ * nx, self.n_du)
+        # Moves that act at horizon step j: m <= j (the input is held after the last).
+        self._moves_at = np.minimum(np.arange(self.np_) + 1, self.nc)
         self._build_constraint_structure()
         self._solver = osqp.OSQP()
         self._setup_solver()
@@ -295,8 +321,9 @@ class IncrementalMpc:
         # Soft speed limits at steps 1..Nc and Np only. In the model u and r are each a
         # first-order lag of one input (eq. 7); after the last move the input is held,
         # so from step Nc on each speed moves monotonically and its extremes over
-        # Nc..Np are at the two ends: these rows bound every predicted step.
-        steps = sorted(set(range(nc)) | {np_ - 1})
+        # Nc..Np are at the two ends: these rows bound every predicted step. With sway
+        # u and r are coupled through v, that argument fails, and every step gets rows.
+        steps = sorted(set(range(nc)) | {np_ - 1}) if self.sway is None else list(range(np_))
         self._speed_steps = np.array(steps)
         n_speed = len(steps) * len(_SPEED_ROWS)
         self.n_con = 2 * n_du + 2 * n_speed + 1
@@ -335,15 +362,17 @@ class IncrementalMpc:
         self._speed_min_bar = np.tile(self.speed_min, len(steps))
         # Flat positions of the speed rows' entries inside theta_full and x_free.
         st, sr = np.meshgrid(self._speed_steps, np.array(_SPEED_ROWS_LIST), indexing="ij")
-        self._speed_state_rows = (st * N_STATE + sr).ravel()
+        self._speed_state_rows = (st * self.nx + sr).ravel()
 
     def _structural_speed_mask(self) -> npt.NDArray[np.bool_]:
         """Which (speed row, move) entries of the constraint matrix can be non-zero."""
-        a = np.zeros((_N_AUG, _N_AUG), dtype=bool)
-        a[:N_STATE, :N_STATE] = JACOBIAN_PATTERN_A | np.eye(N_STATE, dtype=bool)
-        a[:N_STATE, N_STATE:] = JACOBIAN_PATTERN_B
-        a[N_STATE:, N_STATE:] = np.eye(N_INPUT, dtype=bool)
-        reach = np.vstack([JACOBIAN_PATTERN_B, np.eye(N_INPUT, dtype=bool)])
+        nx = self.nx
+        pattern_a, pattern_b = jacobian_pattern(self.sway)
+        a = np.zeros((self.n_aug, self.n_aug), dtype=bool)
+        a[:nx, :nx] = pattern_a | np.eye(nx, dtype=bool)
+        a[:nx, nx:] = pattern_b
+        a[nx:, nx:] = np.eye(N_INPUT, dtype=bool)
+        reach = np.vstack([pattern_b, np.eye(N_INPUT, dtype=bool)])
         blocks = np.zeros((self.np_ + 1, len(_SPEED_ROWS), N_INPUT), dtype=bool)
         for i in range(self.np_):
             blocks[i] = reach[list(_SPEED_ROWS)]
@@ -400,6 +429,8 @@ class IncrementalMpc:
         self._last_z = np.zeros(self.n_var)
         self._q_last = self.q_fixed
         self._last_y = np.zeros(self.n_con)
+        self._plan_states: FloatArray | None = None  # (Np, nx) of the last solved plan
+        self._plan_taus = np.zeros((self.np_, N_INPUT))
 
     # --------------------------------------------------------------- one step
     def prediction(
@@ -410,12 +441,25 @@ class IncrementalMpc:
     ) -> tuple[FloatArray, FloatArray]:
         """Free response and Theta of eq. 10 for the full state.
 
-        Returns ``(x_free, theta_full)``: x_free (Np, 5) is the state predicted with all
-        increments zero; theta_full (Np*5, Nc*2) maps dU to the change of the stacked
-        states x(k+1..k+Np). ``current_m_s`` = [c_n, c_e] is a water current (the
+        Returns ``(x_free, theta_full)``: x_free (Np, nx) is the state predicted with all
+        increments zero; theta_full (Np*nx, Nc*2) maps dU to the change of the stacked
+        states x(k+1..k+Np). ``state`` has nx entries: 5, or 6 (sway last) when the
+        controller has a sway model. ``current_m_s`` = [c_n, c_e] is a water current (the
         estimator's): it carries the robot with it, adding c T per step to north and
-        east. Nothing else in eq. 8 depends on the position, so it changes x_free only.
+        east. Nothing else depends on the position, so it changes x_free only.
         """
+        if self._per_step:
+            x_free, theta_full = self._prediction_per_step(state, tau_prev)
+        else:
+            x_free, theta_full = self._prediction_held(state, tau_prev)
+        if current_m_s is not None:
+            x_free[:, :2] += np.outer(self._steps_t, np.asarray(current_m_s, dtype=np.float64))
+        return x_free, theta_full
+
+    def _prediction_held(
+        self, state: FloatArray, tau_prev: FloatArray
+    ) -> tuple[FloatArray, FloatArray]:
+        """Eq. 10 with one model, linearised about ``state`` and held over the horizon."""
         dm = discretise(self.model, state, tau_prev, self.settings.dt_s)
         A_aug = self._A_aug
         A_aug[:N_STATE, :N_STATE] = dm.A_d
@@ -439,12 +483,59 @@ class IncrementalMpc:
                 power = power @ power
         drift = np.cumsum(W[: self.np_, :N_STATE, N_INPUT + 1], axis=0)
         x_free = W[1:, :N_STATE, N_INPUT] + drift
-        if current_m_s is not None:
-            x_free[:, :2] += np.outer(self._steps_t, np.asarray(current_m_s, dtype=np.float64))
         blocks = self._blocks
         blocks[: self.np_] = W[: self.np_, :N_STATE, :N_INPUT]
         theta_full = blocks.ravel().take(self._theta_gather)
         return x_free, theta_full
+
+    def _operating_points(
+        self, state: FloatArray, tau_prev: FloatArray
+    ) -> tuple[FloatArray, FloatArray]:
+        """Where each horizon step is linearised: the last plan shifted by one step.
+
+        Point j is x(k+j), tau(k+j): the state now for j = 0, then the last plan's
+        prediction of x(k+j) and its wrench then (the last move held). Without a plan
+        (or with ``linearisation = "state"``) every step uses the state now.
+        """
+        plan = self._plan_states
+        if self.settings.linearisation != "plan" or plan is None:
+            return np.tile(state, (self.np_, 1)), np.tile(tau_prev, (self.np_, 1))
+        points = plan.copy()
+        points[0] = state
+        # The plan's headings in the frame of this step's (the reference may have moved
+        # by whole turns between steps): shift them by the turns between the plan's x(k)
+        # and the state now, so the affine terms stay consistent.
+        turns = round((float(state[2]) - float(plan[0, 2])) / (2.0 * math.pi))
+        points[1:, 2] += 2.0 * math.pi * turns
+        taus = np.empty((self.np_, N_INPUT))
+        taus[:-1] = self._plan_taus[1:]
+        taus[-1] = self._plan_taus[-1]
+        return points, taus
+
+    def _prediction_per_step(
+        self, state: FloatArray, tau_prev: FloatArray
+    ) -> tuple[FloatArray, FloatArray]:
+        """Eq. 10 with a model per step: x(j+1) = A_j x(j) + B_j tau(j) + c_j.
+
+        tau(k+j) = tau(k-1) + sum_{m <= min(j, Nc-1)} dtau(k+m), so the free response
+        runs the models with tau(k-1) held and the sensitivity to the moves follows
+        S(j+1) = A_j S(j) + B_j [1 for moves m <= j].
+        """
+        nx, np_ = self.nx, self.np_
+        points, taus = self._operating_points(state, tau_prev)
+        A, B, c = linearise_along(self.model, self.sway, points, taus, self.settings.dt_s)
+        x_free = np.empty((np_, nx))
+        theta = np.zeros((np_, nx, self.n_du))
+        drive = np.einsum("jab,b->ja", B, tau_prev) + c
+        x = state
+        sens = np.zeros((nx, self.n_du))
+        for j in range(np_):
+            x = A[j] @ x + drive[j]
+            x_free[j] = x
+            sens = A[j] @ sens
+            sens.reshape(nx, self.nc, N_INPUT)[:, : self._moves_at[j], :] += B[j][:, None, :]
+            theta[j] = sens
+        return x_free, theta.reshape(np_ * nx, self.n_du)
 
     def step(
         self,
@@ -452,13 +543,15 @@ class IncrementalMpc:
         reference: FloatArray,
         tau_prev: FloatArray | None = None,
         current_m_s: FloatArray | None = None,
+        sway_m_s: float = 0.0,
     ) -> MpcResult:
         """Compute the wrench for this step.
 
         ``state`` is x(k) (5,); ``reference`` is eta_ref(k+1..k+Np) as full states
         (Np, 5), heading unwrapped along the path; ``tau_prev`` is tau(k-1), by default
         the last command this controller returned; ``current_m_s`` the estimated water
-        current [c_n, c_e] the prediction carries the robot with (default none).
+        current [c_n, c_e] the prediction carries the robot with (default none);
+        ``sway_m_s`` the sway speed now, used when the controller has a sway model.
         """
         state = np.asarray(state, dtype=np.float64)
         reference = np.asarray(reference, dtype=np.float64)
@@ -477,20 +570,21 @@ class IncrementalMpc:
         if current is not None and current.shape != (2,):
             raise DimensionError(f"current_m_s must have shape (2,), got {current.shape}")
         extra = 0.0 if current is None else float(current.sum())
+        extra += float(sway_m_s)
         total = float(tau0.sum()) + float(state.sum()) + float(reference.sum()) + extra
         if not math.isfinite(total):
             return self._fallback(np.where(np.isfinite(tau0), tau0, 0.0), "non-finite input", 0.0)
 
         # Heading continuous with the reference, so the error is the shortest turn.
-        x0 = state.copy()
+        x0 = state.copy() if self.sway is None else np.append(state, float(sway_m_s))
         ref_heading = float(reference[0, StateIndex.HEADING])
         x0[StateIndex.HEADING] = ref_heading + wrap_pi(
             float(state[StateIndex.HEADING]) - ref_heading
         )
         x_free, theta_full = self.prediction(x0, tau0, current)
         n_du = self.n_du
-        theta3 = theta_full.reshape(self.np_, N_STATE, n_du)
-        if self.ny == N_STATE:
+        theta3 = theta_full.reshape(self.np_, self.nx, n_du)
+        if self.ny == self.nx:
             theta_out = theta_full
             err_free = (x_free - reference).ravel()
         else:
@@ -545,7 +639,10 @@ class IncrementalMpc:
         self._q_last = q
         active_input = bool(np.abs(y[: 2 * n_du]).max() > _ACTIVE_DUAL)
         slack = float(max(z[n_du], 0.0))
-        predicted = x_free + (theta_full @ du).reshape(self.np_, N_STATE)
+        predicted = x_free + (theta_full @ du).reshape(self.np_, self.nx)
+        self._plan_states = predicted
+        moves_made = np.minimum(np.arange(self.np_), self.nc - 1)
+        self._plan_taus = tau0 + np.cumsum(plan, axis=0)[moves_made]
         self._plan = plan
         self._plan_next = 1
         # Warm start of the next step: this plan shifted by one move, the last held.
@@ -562,7 +659,7 @@ class IncrementalMpc:
             solve_time_s=wall,
             slack=slack,
             q_weights=q,
-            predicted_states=predicted,
+            predicted_states=predicted[:, :N_STATE],
             delta_plan=plan,
             active_input_bound=active_input,
             active_soft_limit=slack > 1e-6,
@@ -598,6 +695,7 @@ class IncrementalMpc:
             tau = self._clip_command(np.zeros(N_INPUT), tau0)  # ramp to zero
             status = SolveStatus.FALLBACK_NEUTRAL
         self._z_warm = np.zeros(self.n_var)
+        self._plan_states = None
         self.tau_prev = tau
         return MpcResult(
             tau=tau,

@@ -20,8 +20,9 @@ from hypothesis import strategies as st
 
 from asr_autopilot.adaptive import AdaptiveSettings, adaptive_weights
 from asr_autopilot.errors import DimensionError, SettingError
-from asr_autopilot.model import ModelParams, discretise, rk4_step
-from asr_autopilot.mpc import IncrementalMpc, MpcSettings, SolveStatus
+from asr_autopilot.linearise import rk4
+from asr_autopilot.model import N_STATE, ModelParams, SwayModel, discretise, rk4_step
+from asr_autopilot.mpc import IncrementalMpc, MpcResult, MpcSettings, SolveStatus
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -415,3 +416,101 @@ def test_shapes_and_inconsistent_settings_are_refused() -> None:
         dataclasses.replace(PAPER, control_horizon=20)
     with pytest.raises(SettingError, match="tau_min"):
         dataclasses.replace(PAPER, tau_min=(5.0, -4.0))
+
+
+# ------------------------------------------- per-step linearisation and sway
+LONG_PLAN = dataclasses.replace(PAPER, prediction_horizon=50, linearisation="plan")
+
+
+def _planned_rollout(mpc: IncrementalMpc, state: FloatArray, result: MpcResult) -> FloatArray:
+    """The nonlinear model (with the MPC's sway, if any) run under the optimal plan."""
+    taus = mpc.tau_prev - result.delta_plan[0] + np.cumsum(result.delta_plan, axis=0)
+    x = state[None, :].copy()
+    out = []
+    for j in range(mpc.np_):
+        tau = taus[min(j, mpc.nc - 1)][None, :]
+        x = rk4(mpc.model, mpc.sway, x, tau, mpc.settings.dt_s)
+        out.append(x[0, :N_STATE])
+    return np.array(out)
+
+
+def test_relinearising_along_the_plan_predicts_a_long_turn_where_one_model_cannot() -> None:
+    # given a robot turning hard while it moves, and a 2.5 s horizon through the turn
+    state = np.array([0.0, 0.0, 0.0, 0.3, 0.6])
+    ref = np.column_stack(
+        [
+            0.3 * np.sin(0.6 * 0.05 * np.arange(1, 51)) / 0.6,
+            0.3 * (1 - np.cos(0.6 * 0.05 * np.arange(1, 51))) / 0.6,
+            0.6 * 0.05 * np.arange(1, 51),
+            np.full(50, 0.3),
+            np.full(50, 0.6),
+        ]
+    )
+    errors = {}
+    for lin in ("state", "plan"):
+        s = dataclasses.replace(LONG_PLAN, linearisation=lin)
+        mpc = IncrementalMpc(MODEL, s)
+        mpc.reset(np.array([2.0, 0.05]))
+        x = state
+        for _ in range(3):  # the plan linearisation needs a previous plan
+            result = mpc.step(x, ref)
+            x = rk4_step(MODEL, x, result.tau, s.dt_s)
+        result = mpc.step(x, ref)
+        truth = _planned_rollout(mpc, x, result)
+        errors[lin] = float(np.max(np.hypot(*(result.predicted_states[:, :2] - truth[:, :2]).T)))
+    # then the plan's models predict the turn to millimetres, the held one is off by far more
+    assert errors["plan"] < 2e-3, errors
+    assert errors["state"] > 10 * errors["plan"], errors
+
+
+def test_the_sway_state_starts_exact_and_zero_sway_changes_nothing() -> None:
+    state = np.array([1.0, 2.0, 0.4, 0.3, 0.3])
+    tau = np.array([1.0, 0.02])
+    sway = SwayModel()
+    mpc = IncrementalMpc(MODEL, LONG_PLAN, sway=sway)
+    x_free, theta = mpc.prediction(np.append(state, 0.08), tau)
+    assert x_free.shape == (50, 6) and theta.shape == (50 * 6, 16)
+    # the first predicted step is the nonlinear model's from the operating point
+    one = rk4(MODEL, sway, np.append(state, 0.08)[None, :], tau[None, :], 0.05)[0]
+    np.testing.assert_allclose(x_free[0], one, atol=1e-14)
+    # a sway model with no coupling, from no sway, predicts what the 5-state model does
+    still = IncrementalMpc(MODEL, LONG_PLAN, sway=SwayModel(coupling=0.0, surge_coupling=0.0))
+    plain = IncrementalMpc(MODEL, LONG_PLAN)
+    free6, theta6 = still.prediction(np.append(state, 0.0), tau)
+    free5, theta5 = plain.prediction(state, tau)
+    np.testing.assert_allclose(free6[:, :5], free5, atol=1e-12)
+    np.testing.assert_allclose(theta6.reshape(50, 6, 16)[:, :5], theta5.reshape(50, 5, 16))
+    result = mpc.step(state, line_reference(0.0, 50), sway_m_s=0.08)
+    assert result.status is SolveStatus.SOLVED
+    assert result.predicted_states.shape == (50, 5)
+
+
+def _track_line_on_a_slipping_robot(sway: SwayModel | None) -> FloatArray:
+    """|cross-track| of 40 s from rest at the origin onto east = 1 m, the plant slipping.
+
+    With ``sway`` the MPC predicts the slip as a state; without, it gets the slip now as
+    a drift R(psi) [0, v] held over the horizon.
+    """
+    mpc = IncrementalMpc(MODEL, LONG_PLAN, sway=sway)
+    x = np.zeros((1, 6))
+    xte = []
+    for k in range(800):
+        psi, v = float(x[0, 2]), float(x[0, 5])
+        ref = line_reference(0.05 * k, 50)
+        if sway is None:
+            drift = np.array([-v * np.sin(psi), v * np.cos(psi)])
+            result = mpc.step(x[0, :5], ref, current_m_s=drift)
+        else:
+            result = mpc.step(x[0, :5], ref, sway_m_s=v)
+        x = rk4(MODEL, SwayModel(), x, result.tau[None, :], 0.05)
+        xte.append(abs(float(x[0, 1]) - 1.0))
+    return np.array(xte)
+
+
+def test_a_controller_that_predicts_the_sway_tracks_a_slipping_robot_better() -> None:
+    with_sway = _track_line_on_a_slipping_robot(SwayModel())
+    held_drift = _track_line_on_a_slipping_robot(None)
+    # then it settles onto the line, closer than with the slip as a held drift
+    assert np.max(with_sway[-200:]) < 1e-3, np.max(with_sway[-200:])
+    assert np.max(with_sway[-200:]) < 0.5 * np.max(held_drift[-200:])
+    assert np.max(with_sway[100:]) < np.max(held_drift[100:])

@@ -4,21 +4,29 @@ the control chain, and the MPC's drift."""
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from asr_autopilot.config import load_controller, preset_path
+from asr_autopilot.config import config_dir, load_controller, preset_path
+from asr_autopilot.errors import ConfigError
 from asr_autopilot.estimation import DepthFilterSettings, EkfSettings, NavState
 from asr_autopilot.geodesy import ned_to_geodetic
+from asr_autopilot.model import SwayModel
 from asr_autopilot.mpc import IncrementalMpc
 from asr_autopilot.node import vehicle_io
 from asr_autopilot.node.control import ControlChain
 from asr_autopilot.node.guidance import crabbed
 from asr_autopilot.node.navigation import Navigator
-from asr_autopilot.node.settings import HomeSettings, TelemetrySettings, VehicleIoSettings
+from asr_autopilot.node.settings import (
+    HomeSettings,
+    TelemetrySettings,
+    VehicleIoSettings,
+    load_autopilot,
+)
 from asr_autopilot.node.streams import Streams
 
 CONTROLLER = load_controller(preset_path("asr"))
@@ -175,13 +183,26 @@ def test_samples_out_of_order_or_from_before_a_reboot_are_handled() -> None:
     yaw=st.floats(-math.pi, math.pi),
     offset=st.floats(-50.0, 50.0),
     surge=st.floats(-1.0, 1.0),
+    sway=st.floats(-0.5, 0.5),
+    with_sway=st.booleans(),
 )
-def test_pulses_always_stay_inside_the_pwm_range(yaw: float, offset: float, surge: float) -> None:
-    chain = ControlChain(CONTROLLER.vehicle, CONTROLLER.mpc, CONTROLLER.adaptive)
+def test_pulses_always_stay_inside_the_pwm_range(
+    yaw: float, offset: float, surge: float, sway: float, with_sway: bool
+) -> None:
+    chain = ControlChain(
+        CONTROLLER.vehicle, CONTROLLER.mpc, CONTROLLER.adaptive, SwayModel() if with_sway else None
+    )
     window = np.tile([offset, -offset, 0.0, 0.2, 0.0], (CONTROLLER.mpc.prediction_horizon, 1))
     pwm = CONTROLLER.vehicle.pwm
+    nav = _nav(
+        yaw_rad=yaw,
+        surge_m_s=surge,
+        sway_m_s=sway,
+        current_north_m_s=0.05,
+        current_east_m_s=-0.05,
+    )
     for _ in range(3):
-        cmd = chain.step(_nav(yaw_rad=yaw, surge_m_s=surge), window, np.array([0.05, -0.05]))
+        cmd = chain.step(nav, window)
         assert all(pwm.min_us <= p <= pwm.max_us for p in cmd.pulses_us)
     neutral = chain.neutral()
     assert neutral.pulses_us == (pwm.neutral_us,) * 4
@@ -201,3 +222,39 @@ def test_the_mpc_prediction_carries_the_robot_with_the_current() -> None:
     np.testing.assert_array_equal(theta, theta_d)
     with pytest.raises(ValueError, match="current_m_s"):
         mpc.step(x, np.tile(x, (CONTROLLER.mpc.prediction_horizon, 1)), current_m_s=np.zeros(3))
+
+
+# ------------------------------------------------------------- autopilot.toml
+def _autopilot_file(tmp_path: Path, mpc_table: str) -> Path:
+    text = (config_dir() / "autopilot.toml").read_text(encoding="utf-8")
+    text = text.replace('controller = "asr.toml"', f'controller = "{config_dir() / "asr.toml"}"')
+    head, rest = text.split("[mpc]", 1)
+    rest = rest.split("\n[", 1)[1]  # drop the shipped [mpc] table
+    path = tmp_path / "autopilot.toml"
+    path.write_text(f"{head}[mpc]\n{mpc_table}\n[{rest}", encoding="utf-8")
+    return path
+
+
+def test_the_shipped_autopilot_flies_a_sway_aware_long_horizon_mpc() -> None:
+    cfg = load_autopilot(config_dir() / "autopilot.toml")
+    preset = load_controller(preset_path("asr"))
+    assert cfg.controller.mpc.linearisation == "plan"
+    assert cfg.controller.mpc.prediction_horizon > preset.mpc.prediction_horizon
+    # the keys the [mpc] table does not name are the preset's
+    assert cfg.controller.mpc.q_weights == preset.mpc.q_weights
+    assert cfg.ekf.sway_model() is not None
+
+
+def test_the_mpc_table_of_the_autopilot_file_is_checked_like_the_preset(tmp_path: Path) -> None:
+    with pytest.raises(ConfigError) as err:
+        load_autopilot(_autopilot_file(tmp_path, "prediction_horizon = 0"))
+    assert "autopilot.toml" in str(err.value) and "mpc.prediction_horizon" in str(err.value)
+    with pytest.raises(ConfigError) as err:
+        load_autopilot(_autopilot_file(tmp_path, "tau_max = [30.0, 5.0]"))
+    assert "mpc.tau_min/tau_max" in str(err.value) and "cannot produce" in str(err.value)
+    with pytest.raises(ConfigError) as err:
+        load_autopilot(_autopilot_file(tmp_path, "horizon = 3"))
+    assert "mpc.horizon" in str(err.value) and "unknown key" in str(err.value)
+    ok = load_autopilot(_autopilot_file(tmp_path, "prediction_horizon = 20"))
+    assert ok.controller.mpc.prediction_horizon == 20
+    assert ok.controller.mpc.linearisation == "state"  # the preset's, no longer replaced

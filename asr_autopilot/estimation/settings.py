@@ -25,6 +25,7 @@ import numpy as np
 
 from asr_autopilot.errors import SettingError
 from asr_autopilot.estimation.measurements import N_EKF_STATE, EkfIndex, FloatArray
+from asr_autopilot.model import SwayModel
 from asr_autopilot.schema import param
 
 _I = EkfIndex
@@ -182,6 +183,21 @@ class EkfSettings:
                 f"{self.converged_yaw_sigma_rad} must be below initial_yaw_sigma_rad "
                 f"{self.initial_yaw_sigma_rad}, or the filter reports convergence at reset",
             )
+
+    def sway_model(self) -> SwayModel | None:
+        """The same sway for the MPC's prediction (None when off).
+
+        The surge coupling k_u = M_v / M_u is taken equal to k_v = M_u / M_v: a sphere's
+        added mass is the same in every direction, so both are 1 (times the coupling).
+        """
+        if self.sway_coupling == 0.0:
+            return None
+        return SwayModel(
+            coupling=self.sway_coupling,
+            surge_coupling=self.sway_coupling,
+            damping_per_s=self.sway_damping_per_s,
+            quad_damping_per_m=self.sway_quad_damping_per_m,
+        )
 
     def initial_covariance(self) -> FloatArray:
         """P0 = diag of the squared initial sigmas."""

@@ -17,6 +17,7 @@ from asr_autopilot.adaptive import AdaptiveSettings
 from asr_autopilot.allocation import Allocator
 from asr_autopilot.config import VehicleConfig
 from asr_autopilot.estimation import NavState
+from asr_autopilot.model import SwayModel
 from asr_autopilot.mpc import IncrementalMpc, MpcResult, MpcSettings, SolveStatus
 
 FloatArray = npt.NDArray[np.float64]
@@ -40,16 +41,21 @@ class ControlChain:
     """MPC, allocator and PWM map of one vehicle."""
 
     def __init__(
-        self, vehicle: VehicleConfig, mpc: MpcSettings, adaptive: AdaptiveSettings
+        self,
+        vehicle: VehicleConfig,
+        mpc: MpcSettings,
+        adaptive: AdaptiveSettings,
+        sway: SwayModel | None = None,
     ) -> None:
         self.vehicle = vehicle
+        self.sway = sway
         self.allocator = Allocator(vehicle.thrusters)
         jets = vehicle.thrusters
         self._fwd = np.array([j.max_forward_n for j in jets])
         self._rev = np.array([j.max_reverse_n for j in jets])
         self._flip = np.array([j.reversed for j in jets])
         self.channels = tuple(j.channel for j in jets)
-        self.mpc = IncrementalMpc(vehicle.model, mpc, adaptive)
+        self.mpc = IncrementalMpc(vehicle.model, mpc, adaptive, sway)
         self.consecutive_failures = 0
         self._active = False
         neutral = vehicle.pwm.neutral_us
@@ -63,7 +69,7 @@ class ControlChain:
     def reconfigure(self, mpc: MpcSettings, adaptive: AdaptiveSettings) -> None:
         """Rebuild the MPC with new settings, continuing from the wrench now commanded."""
         tau_prev = self.mpc.tau_prev
-        self.mpc = IncrementalMpc(self.vehicle.model, mpc, adaptive)
+        self.mpc = IncrementalMpc(self.vehicle.model, mpc, adaptive, self.sway)
         self.mpc.reset(tau_prev if self._active else None)
 
     def neutral(self) -> Command:
@@ -74,12 +80,20 @@ class ControlChain:
         self.consecutive_failures = 0
         return self._neutral
 
-    def step(
-        self, nav: NavState, window: FloatArray, current_m_s: FloatArray | None = None
-    ) -> Command:
-        """The MPC's wrench for ``nav`` and the reference ``window``, as pulses."""
+    def step(self, nav: NavState, window: FloatArray) -> Command:
+        """The MPC's wrench for ``nav`` and the reference ``window``, as pulses.
+
+        The prediction carries the robot with the estimated current; the sway too, as a
+        state of the MPC's model when it has a sway model, else as a drift held over the
+        horizon (R(psi) [0, v], :meth:`NavState.drift_m_s`).
+        """
         self._active = True
-        result = self.mpc.step(nav.mpc_state(), window, current_m_s=current_m_s)
+        if self.sway is None:
+            result = self.mpc.step(nav.mpc_state(), window, current_m_s=nav.drift_m_s())
+        else:
+            result = self.mpc.step(
+                nav.mpc_state(), window, current_m_s=nav.current_m_s(), sway_m_s=nav.sway_m_s
+            )
         if result.status is SolveStatus.SOLVED:
             self.consecutive_failures = 0
         else:

@@ -88,8 +88,9 @@ class Guidance:
         trajectory = self._track if mode is Mode.TRACK else self._mission
         if mode not in (Mode.TRACK, Mode.MISSION) or trajectory is None:
             return None
-        window = crabbed(trajectory.window(t_s, self.dt_s, self.horizon), nav.current_m_s())
-        now = crabbed(trajectory.at(t_s)[None, :], nav.current_m_s())[0]
+        drift = nav.drift_m_s()
+        window = crabbed(trajectory.window(t_s, self.dt_s, self.horizon), drift)
+        now = crabbed(trajectory.at(t_s)[None, :], drift)[0]
         projection = trajectory.path.nearest(nav.north_m, nav.east_m)
         return _target(window, now, projection.cross_track_m, nav)
 

@@ -86,7 +86,12 @@ class Node:
         self.nav = Navigator(
             c.vehicle.model, params.settings("ekf"), config.depth, config.vehicle_io, config.home
         )
-        self.chain = ControlChain(c.vehicle, params.settings("mpc"), params.settings("adaptive"))
+        self.chain = ControlChain(
+            c.vehicle,
+            params.settings("mpc"),
+            params.settings("adaptive"),
+            params.settings("ekf").sway_model(),
+        )
         self.guidance = Guidance(
             params.settings("guidance"),
             params.settings("track"),
@@ -353,7 +358,7 @@ class Node:
         if decision.armed and decision.mode is not Mode.STANDBY:
             self.target = self.guidance.target(decision.mode, t_s, nav)
         if decision.control_allowed and self.target is not None:
-            command = self.chain.step(nav, self.target.window, nav.drift_m_s())
+            command = self.chain.step(nav, self.target.window)
         else:
             command = self.chain.neutral()
         self.command = command

@@ -3,21 +3,30 @@
 One file names the controller preset it flies (``controller = "asr.toml"``, relative to
 it; the preset names the vehicle file) and holds what only the running process needs:
 link identities, what to read from the vehicle, telemetry rates, the built-in track,
-home, the estimator, the depth filter and the failsafes. Every table is optional;
-missing keys take the documented defaults.
+home, the estimator, the depth filter and the failsafes. An ``[mpc]`` table replaces
+keys of the preset's ``[mpc]`` (the preset file itself is left as the paper runs use
+it). Every table is optional; missing keys take the documented defaults.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from asr_autopilot.config import ControllerConfig, check_keys, load_controller, read_toml
+from asr_autopilot.config import (
+    ControllerConfig,
+    check_input_box,
+    check_keys,
+    load_controller,
+    read_toml,
+)
 from asr_autopilot.errors import ConfigError
 from asr_autopilot.estimation import DepthFilterSettings, EkfSettings
+from asr_autopilot.mpc import MpcSettings
 from asr_autopilot.scenarios import SCENARIO_NAMES
-from asr_autopilot.schema import from_table, param
+from asr_autopilot.schema import from_table, param, to_table
 from asr_autopilot.supervisor import FailsafeSettings
 
 PRESSURE_MESSAGES = ("scaled_pressure", "scaled_pressure2", "scaled_pressure3")
@@ -204,12 +213,26 @@ _TABLES: dict[str, type] = {
 }
 
 
+def _with_mpc_overrides(
+    controller: ControllerConfig, overrides: Any, file: str
+) -> ControllerConfig:
+    """The controller preset with the keys of this file's [mpc] table replaced."""
+    if not isinstance(overrides, dict):
+        raise ConfigError(file, "mpc", f"want a table, got {overrides!r}")
+    if not overrides:
+        return controller
+    mpc = from_table(MpcSettings, {**to_table(controller.mpc), **overrides}, file, "mpc")
+    if controller.sim.actuator == "thrusters":
+        check_input_box(controller.vehicle, mpc, file)
+    return dataclasses.replace(controller, mpc=mpc)
+
+
 def load_autopilot(path: str | Path) -> AutopilotConfig:
     """Read and validate an autopilot file and the controller (and vehicle) it names."""
     path = Path(path)
     file = str(path)
     doc = read_toml(path)
-    check_keys(doc, {"controller", *_TABLES}, file)
+    check_keys(doc, {"controller", "mpc", *_TABLES}, file)
     ref = doc.get("controller", "asr.toml")
     if not isinstance(ref, str):
         raise ConfigError(file, "controller", f"want a file name, got {ref!r}")
@@ -220,7 +243,7 @@ def load_autopilot(path: str | Path) -> AutopilotConfig:
             "controller",
             f"no controller file at {controller_path} (names are relative to this file)",
         )
-    controller = load_controller(controller_path)
+    controller = _with_mpc_overrides(load_controller(controller_path), doc.get("mpc", {}), file)
     tables: dict[str, Any] = {
         key: from_table(cls, doc.get(key, {}), file, key) for key, cls in _TABLES.items()
     }
