@@ -110,7 +110,9 @@ class Plant:
         k_d = plant.damping_factor
         self._m_u = model.mass_surge_kg * plant.mass_factor
         self._m_r = model.inertia_yaw_kg_m2 * plant.inertia_factor
-        self._m_v = plant.mass_sway_kg
+        # The sphere's added mass is the same in every direction, so the mismatch factor
+        # scales M_v with M_u: M_u = M_v keeps the Munk moment zero, as it is for a sphere.
+        self._m_v = plant.mass_sway_kg * plant.mass_factor
         self._m_w = plant.mass_heave_kg
         self._d_u = model.damping_surge_lin_n_s_m * k_d
         self._q_u = model.damping_surge_quad_n_s2_m2 * k_d

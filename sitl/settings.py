@@ -45,7 +45,12 @@ class PlantSettings:
     """
 
     mass_factor: float = param(
-        1.0, unit="-", doc="multiplies the vehicle's M_u", lo=0.0, lo_open=True, hi=10.0
+        1.0,
+        unit="-",
+        doc="multiplies the vehicle's M_u and mass_sway_kg",
+        lo=0.0,
+        lo_open=True,
+        hi=10.0,
     )
     inertia_factor: float = param(
         1.0, unit="-", doc="multiplies the vehicle's M_r", lo=0.0, lo_open=True, hi=10.0

@@ -514,3 +514,21 @@ def test_settings_that_contradict_each_other_are_refused() -> None:
 def test_a_missing_sitl_file_is_a_config_error(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match="file not found"):
         load_sitl(tmp_path / "nope.toml")
+
+
+def test_the_mass_mismatch_keeps_the_sphere_free_of_a_munk_moment() -> None:
+    # given the shipped mass mismatch, a robot driven ahead and turned, with and without
+    # the Coriolis coupling that makes it slip sideways
+    def yaw_rates(coupling: float) -> list[float]:
+        plant = Plant(_config(mass_factor=1.1, sway_coupling=coupling))
+        rates = []
+        for k in range(600):
+            plant.step((1750, 1750, 1650, 1650) if k < 300 else (1500,) * 4)
+            rates.append(plant.state.yaw_rate_rad_s)
+        assert coupling == 0.0 or abs(plant.state.sway_m_s) > 0.01  # it really slipped
+        return rates
+
+    # then the yaw rate is the same: for a sphere (M_u = M_v) the Coriolis terms put
+    # no moment on it, however wrong the mass is
+    with_slip, without = yaw_rates(1.0), yaw_rates(0.0)
+    assert max(abs(a - b) for a, b in zip(with_slip, without, strict=True)) < 1e-12
