@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 from asr_autopilot.config import config_dir, load_controller, preset_path
 from asr_autopilot.errors import ConfigError
 from asr_autopilot.estimation import DepthFilterSettings, EkfSettings, NavState
-from asr_autopilot.geodesy import ned_to_geodetic
+from asr_autopilot.geodesy import geodetic_to_ned, ned_to_geodetic
 from asr_autopilot.model import SwayModel
 from asr_autopilot.mpc import IncrementalMpc
 from asr_autopilot.node import vehicle_io
@@ -133,9 +133,9 @@ def _att(t_s: float) -> vehicle_io.AttitudeSample:
     return vehicle_io.AttitudeSample(t_s, 0.0, 0.0, 0.0, 0.0)
 
 
-def test_home_is_the_mean_of_the_first_fixes_and_positions_are_about_it() -> None:
+def test_home_is_fitted_to_the_first_fixes_and_positions_are_about_it() -> None:
     nav = _navigator()
-    for k, east in enumerate((0.01, -0.01, 0.03, -0.03)):
+    for k, east in enumerate((0.01, -0.01, -0.01, 0.01)):  # noise with no mean, no trend
         nav.add_fix(_fix(0.1 * k, 0.0, east))
         assert (nav.home is None) == (k < 3)
     assert nav.home is not None
@@ -146,6 +146,20 @@ def test_home_is_the_mean_of_the_first_fixes_and_positions_are_about_it() -> Non
         nav.add_fix(_fix(t, 1.0, 2.0))
     state = nav.nav_state()
     assert abs(state.north_m - 1.0) < 0.05 and abs(state.east_m - 2.0) < 0.05
+
+
+def test_home_is_where_a_drifting_robot_was_at_its_first_fix() -> None:
+    # given 5 s of noisy fixes of a robot the current carries east at 0.05 m/s
+    rng = np.random.default_rng(5)
+    nav = _navigator()
+    nav.home_settings = HomeSettings(fix_count=50)
+    for k in range(50):
+        t = 0.1 * k
+        nav.add_fix(_fix(t, rng.normal(0.0, 0.02), 0.05 * t + rng.normal(0.0, 0.02)))
+    # then home is where it was at the first fix, not where it was half-way (12 cm east)
+    assert nav.home is not None
+    north_m, east_m = geodetic_to_ned(nav.home.lat_deg, nav.home.lon_deg, *HOME)
+    assert abs(north_m) < 0.02 and abs(east_m) < 0.02, (north_m, east_m)
 
 
 def test_one_wild_fix_is_rejected_but_a_position_that_stays_wrong_resets_the_estimate() -> None:
@@ -165,6 +179,32 @@ def test_one_wild_fix_is_rejected_but_a_position_that_stays_wrong_resets_the_est
         nav.add_fix(_fix(t, 10.0, 0.0))
     assert nav.counters.position_resets == 1
     assert abs(nav.nav_state().north_m - 10.0) < 0.05
+
+
+def test_a_heading_that_stays_outside_the_gate_restarts_from_the_sensor() -> None:
+    # given a settled heading estimate of 0 rad
+    nav = _navigator(turn_reset_count=10)
+    t = 0.0
+    for _ in range(100):
+        t += 0.02
+        nav.add_attitude(vehicle_io.AttitudeSample(t, 0.0, 0.0, 0.0, 0.0))
+    # when the AHRS reports 1.5 rad (the robot turned while the model said it did not)
+    for k in range(9):
+        t += 0.02
+        nav.add_attitude(vehicle_io.AttitudeSample(t, 0.0, 0.0, 1.5, 0.0))
+        # then the first readings are gated out as outliers
+        assert abs(nav.nav_state().yaw_rad) < 0.05, k
+    assert nav.counters.heading_resets == 0
+    t += 0.02
+    nav.add_attitude(vehicle_io.AttitudeSample(t, 0.0, 0.0, 1.5, 0.0))
+    # and once they have stayed there, the heading restarts from the sensor
+    assert nav.counters.heading_resets == 1
+    assert abs(nav.nav_state().yaw_rad - 1.5) < 1e-9
+    for _ in range(20):  # and is fused normally again
+        t += 0.02
+        nav.add_attitude(vehicle_io.AttitudeSample(t, 0.0, 0.0, 1.5, 0.0))
+    assert abs(nav.nav_state().yaw_rad - 1.5) < 0.01
+    assert nav.counters.heading_resets == 1
 
 
 def test_samples_out_of_order_or_from_before_a_reboot_are_handled() -> None:
@@ -241,7 +281,7 @@ def test_the_shipped_autopilot_flies_a_sway_aware_long_horizon_mpc() -> None:
     assert cfg.controller.mpc.linearisation == "plan"
     assert cfg.controller.mpc.prediction_horizon > preset.mpc.prediction_horizon
     # the keys the [mpc] table does not name are the preset's
-    assert cfg.controller.mpc.q_weights == preset.mpc.q_weights
+    assert cfg.controller.mpc.r_weights == preset.mpc.r_weights
     assert cfg.ekf.sway_model() is not None
 
 

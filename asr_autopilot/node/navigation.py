@@ -29,9 +29,10 @@ from asr_autopilot.estimation import (
     EkfIndex,
     EkfSettings,
     NavState,
+    UpdateResult,
     heading_from_mag,
 )
-from asr_autopilot.geodesy import geodetic_to_ned
+from asr_autopilot.geodesy import geodetic_to_ned, ned_to_geodetic
 from asr_autopilot.model import ModelParams
 from asr_autopilot.node.settings import HomeSettings, VehicleIoSettings
 from asr_autopilot.node.vehicle_io import AttitudeSample, FixSample, ImuSample, PressureSample
@@ -56,9 +57,31 @@ class NavCounters:
 
     late_dropped: int = 0
     position_resets: int = 0
+    heading_resets: int = 0
     """Times sustained gate rejections put the position back at the fix."""
     non_finite_time: int = 0
     reboots: int = 0
+
+
+def home_from_fixes(fixes: list[tuple[float, float, float]]) -> Home:
+    """Where the robot was at the first of ``fixes`` (t_s, lat_deg, lon_deg).
+
+    A straight line fitted through the fixes (least squares in local metres), taken at
+    the first fix's time: the plain mean would put home where the robot was half-way
+    through, off by half the drift (a 0.05 m/s current over 5 s of fixes: 12 cm).
+    Fixes without distinct finite times are averaged.
+    """
+    t0, lat0, lon0 = fixes[0]
+    t = np.array([f[0] for f in fixes]) - t0
+    ne = np.array([geodetic_to_ned(f[1], f[2], lat0, lon0) for f in fixes])
+    if len(fixes) < 2 or not np.all(np.isfinite(t)) or float(np.ptp(t)) == 0.0:
+        north_m, east_m = (float(v) for v in ne.mean(axis=0))
+    else:
+        design = np.column_stack([np.ones_like(t), t])
+        coef, *_ = np.linalg.lstsq(design, ne, rcond=None)
+        north_m, east_m = float(coef[0, 0]), float(coef[0, 1])
+    lat, lon = ned_to_geodetic(north_m, east_m, lat0, lon0)
+    return Home(lat, lon)
 
 
 class Navigator:
@@ -79,8 +102,9 @@ class Navigator:
         self.home: Home | None = (
             Home(home.lat_deg, home.lon_deg) if home.source == "config" else None
         )
-        self._home_fixes: list[tuple[float, float]] = []
+        self._home_fixes: list[tuple[float, float, float]] = []  # (t_s, lat_deg, lon_deg)
         self._gated_fixes = 0
+        self._gated_turns = 0  # consecutive gated heading or gyro samples
         self.t_s: float | None = None
         """Vehicle time of the estimate (None before the first sample)."""
         self._depth_t_s: float | None = None
@@ -136,9 +160,13 @@ class Navigator:
         if not self._advance(s.t_s):
             return
         self.last_sensor_t_s = max(self.last_sensor_t_s, s.t_s)
-        self.ekf.update_gyro(s.gyro_z_rad_s)
+        gyro = self.ekf.update_gyro(s.gyro_z_rad_s)
+        heading = None
         if self.io.heading_source == "mag":
-            self.ekf.update_heading(heading_from_mag(s.mag_x_gauss, s.mag_y_gauss))
+            yaw = heading_from_mag(s.mag_x_gauss, s.mag_y_gauss)
+            heading = yaw if self._gated(self.ekf.update_heading(yaw)) else None
+        if self._gated(gyro) or heading is not None:
+            self._count_gated_turn(heading, s.gyro_z_rad_s)
 
     def add_attitude(self, s: AttitudeSample) -> None:
         """Fuse the AHRS yaw (when it is the heading source); keep roll and pitch."""
@@ -146,8 +174,38 @@ class Navigator:
             return
         self.last_sensor_t_s = max(self.last_sensor_t_s, s.t_s)
         self.last_attitude = s
-        if self.io.heading_source == "attitude":
-            self.ekf.update_heading(s.yaw_rad)
+        if self.io.heading_source == "attitude" and self._gated(self.ekf.update_heading(s.yaw_rad)):
+            self._count_gated_turn(s.yaw_rad, None)
+
+    def _gated(self, result: UpdateResult) -> bool:
+        """Whether the gate rejected ``result``; an accepted sample ends a gated run."""
+        if result.reason == REJECTED_GATE:
+            return True
+        if result.accepted:
+            self._gated_turns = 0
+        return False
+
+    def _count_gated_turn(self, yaw_rad: float | None, gyro_rad_s: float | None) -> None:
+        """One more gated heading or gyro sample; after ``turn_reset_count`` in a row the
+        heading and yaw rate are what have gone astray (a fast turn the model did not
+        predict leaves them outside the gate for good), so they restart from the sensors.
+        """
+        self._gated_turns += 1
+        if self._gated_turns < self.io.turn_reset_count:
+            return
+        self._gated_turns = 0
+        self.counters.heading_resets += 1
+        P0 = self.ekf.settings.initial_covariance()
+        x, P = self.ekf.state, self.ekf.covariance
+        turn = [EkfIndex.YAW, EkfIndex.YAW_RATE]
+        if yaw_rad is not None:
+            x[EkfIndex.YAW] = yaw_rad
+        if gyro_rad_s is not None:
+            x[EkfIndex.YAW_RATE] = gyro_rad_s - x[EkfIndex.GYRO_BIAS]
+        P[turn, :] = 0.0
+        P[:, turn] = 0.0
+        P[turn, turn] = P0[turn, turn]
+        self.ekf.reset(x, P, self.ekf.sway_m_s)
 
     def add_fix(self, s: FixSample) -> None:
         """Fuse a position fix, converted to local NED about home (or collect it for home)."""
@@ -155,10 +213,9 @@ class Navigator:
             self.ekf.update_position(math.nan, math.nan)  # counted as invalid
             return
         if self.home is None:
-            self._home_fixes.append((s.lat_deg, s.lon_deg))
+            self._home_fixes.append((s.t_s, s.lat_deg, s.lon_deg))
             if len(self._home_fixes) >= self.home_settings.fix_count:
-                lats, lons = zip(*self._home_fixes, strict=True)
-                self.home = Home(math.fsum(lats) / len(lats), math.fsum(lons) / len(lons))
+                self.home = home_from_fixes(self._home_fixes)
             return
         if not self._advance(s.t_s):
             return

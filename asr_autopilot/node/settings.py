@@ -121,6 +121,14 @@ class VehicleIoSettings:
         lo=1,
         hi=10000,
     )
+    turn_reset_count: int = param(
+        25,
+        unit="samples",
+        doc="consecutive heading or gyro samples the EKF's gate rejects before the heading "
+        "and yaw rate are reset to the sensors (0.5 s of a 50 Hz stream)",
+        lo=1,
+        hi=10000,
+    )
     imu_hz: float = param(
         50.0, unit="Hz", doc="SCALED_IMU rate requested from the board", lo=1.0, hi=1000.0
     )
@@ -181,7 +189,7 @@ class HomeSettings:
     lat_deg: float = param(0.0, unit="deg", doc="home latitude (source = config)", lo=-90, hi=90)
     lon_deg: float = param(0.0, unit="deg", doc="home longitude (source = config)", lo=-180, hi=180)
     fix_count: int = param(
-        10, unit="fixes", doc="fixes averaged into home (source = fix)", lo=1, hi=1000
+        10, unit="fixes", doc="fixes home is fitted to (source = fix)", lo=1, hi=1000
     )
 
 
