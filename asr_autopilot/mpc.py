@@ -309,7 +309,9 @@ class IncrementalMpc:
         flat = (self._toeplitz_idx[jj, mm] * nx + ss) * N_INPUT + ii
         self._theta_gather = flat.reshape(self.np_ * nx, self.n_du)
         # Moves that act at horizon step j: m <= j (the input is held after the last).
-        self._moves_at = np.minimum(np.arange(self.np_) + 1, self.nc)
+        self._move_mask = (np.arange(self.nc)[None, :] <= np.arange(self.np_)[:, None]).astype(
+            np.float64
+        )
         self._build_constraint_structure()
         self._solver = osqp.OSQP()
         self._setup_solver()
@@ -322,8 +324,11 @@ class IncrementalMpc:
         # first-order lag of one input (eq. 7); after the last move the input is held,
         # so from step Nc on each speed moves monotonically and its extremes over
         # Nc..Np are at the two ends: these rows bound every predicted step. With sway
-        # u and r are coupled through v, that argument fails, and every step gets rows.
-        steps = sorted(set(range(nc)) | {np_ - 1}) if self.sway is None else list(range(np_))
+        # u and r are coupled through v and that argument fails; the held-input tail
+        # also gets a row every Nc steps, where the weak coupling can bend the speeds
+        # (rows at all Np steps would make the QP, and its solve, several times larger).
+        tail = set(range(nc, np_, nc)) if self.sway is not None else set()
+        steps = sorted(set(range(nc)) | tail | {np_ - 1})
         self._speed_steps = np.array(steps)
         n_speed = len(steps) * len(_SPEED_ROWS)
         self.n_con = 2 * n_du + 2 * n_speed + 1
@@ -521,21 +526,26 @@ class IncrementalMpc:
         runs the models with tau(k-1) held and the sensitivity to the moves follows
         S(j+1) = A_j S(j) + B_j [1 for moves m <= j].
         """
-        nx, np_ = self.nx, self.np_
+        nx, np_, n_du = self.nx, self.np_, self.n_du
         points, taus = self._operating_points(state, tau_prev)
         A, B, c = linearise_along(self.model, self.sway, points, taus, self.settings.dt_s)
-        x_free = np.empty((np_, nx))
-        theta = np.zeros((np_, nx, self.n_du))
-        drive = np.einsum("jab,b->ja", B, tau_prev) + c
-        x = state
-        sens = np.zeros((nx, self.n_du))
+        # One recursion carries both: columns 0..n_du-1 are S(j), the last is x(j), so
+        # each step is one product and one addition of what enters at step j (B_j on
+        # the moves made by then, B_j tau(k-1) + c_j on the state).
+        enters = np.zeros((np_, nx, n_du + 1))
+        moves = enters[:, :, :n_du].reshape(np_, nx, self.nc, N_INPUT)
+        moves += B[:, :, None, :] * self._move_mask[:, None, :, None]
+        enters[:, :, n_du] = np.einsum("jab,b->ja", B, tau_prev) + c
+        out = np.empty((np_, nx, n_du + 1))
+        run = np.zeros((nx, n_du + 1))
+        run[:, n_du] = state
         for j in range(np_):
-            x = A[j] @ x + drive[j]
-            x_free[j] = x
-            sens = A[j] @ sens
-            sens.reshape(nx, self.nc, N_INPUT)[:, : self._moves_at[j], :] += B[j][:, None, :]
-            theta[j] = sens
-        return x_free, theta.reshape(np_ * nx, self.n_du)
+            np.matmul(A[j], run, out=out[j])
+            out[j] += enters[j]
+            run = out[j]
+        x_free = out[:, :, n_du].copy()
+        theta = out[:, :, :n_du].reshape(np_ * nx, n_du)
+        return x_free, theta
 
     def step(
         self,

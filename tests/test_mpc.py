@@ -19,10 +19,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from asr_autopilot.adaptive import AdaptiveSettings, adaptive_weights
+from asr_autopilot.config import config_dir
 from asr_autopilot.errors import DimensionError, SettingError
 from asr_autopilot.linearise import rk4
 from asr_autopilot.model import N_STATE, ModelParams, SwayModel, discretise, rk4_step
 from asr_autopilot.mpc import IncrementalMpc, MpcResult, MpcSettings, SolveStatus
+from asr_autopilot.node.settings import load_autopilot
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -514,3 +516,31 @@ def test_a_controller_that_predicts_the_sway_tracks_a_slipping_robot_better() ->
     assert np.max(with_sway[-200:]) < 1e-3, np.max(with_sway[-200:])
     assert np.max(with_sway[-200:]) < 0.5 * np.max(held_drift[-200:])
     assert np.max(with_sway[100:]) < np.max(held_drift[100:])
+
+
+def test_with_sway_the_speed_rows_every_nc_steps_keep_every_predicted_step_near_the_limit() -> None:
+    # With sway the speeds are coupled, so the rows after the last move sit every Nc
+    # steps instead of only at Np: between them the limits may give, by millimetres/s.
+    # (The autopilot's weights: with the paper's R = 0.01 a 50-step horizon is so badly
+    # conditioned that OSQP often stops at its iteration limit and the plan is reused.)
+    rng = np.random.default_rng(12)
+    flown = load_autopilot(config_dir() / "autopilot.toml").controller.mpc
+    s = dataclasses.replace(flown, surge_max_m_s=0.35, yaw_rate_max_rad_s=0.4)
+    assert s.prediction_horizon == 50 and s.control_horizon == 8
+    for _ in range(20):
+        mpc = IncrementalMpc(MODEL, s, sway=SwayModel())
+        x = random_state(rng)
+        x[3] = min(x[3], 0.35)
+        x[4] = float(np.clip(x[4], -0.4, 0.4))
+        ref = line_reference(0.0, 50, east_m=rng.uniform(-3.0, 3.0))
+        ref[:, 3] = 0.6
+        tau_prev = rng.uniform(-1.0, 1.0, 2) * np.array([1.0, 0.1])
+        result = mpc.step(x, ref, tau_prev=tau_prev, sway_m_s=rng.normal(0.0, 0.1))
+        assert result.status is SolveStatus.SOLVED
+        pred = result.predicted_states
+        slack = result.slack + 2e-5
+        rows = [*range(s.control_horizon), *range(8, 50, 8), 49]
+        assert np.all(pred[rows, 3] <= 0.35 + slack), pred[rows, 3]
+        assert np.all(np.abs(pred[rows, 4]) <= 0.4 + slack), pred[rows, 4]
+        assert np.all(pred[:, 3] <= 0.35 + slack + 5e-3), pred[:, 3]
+        assert np.all(np.abs(pred[:, 4]) <= 0.4 + slack + 5e-3), pred[:, 4]
