@@ -25,10 +25,8 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import os
 import re
 import struct
-import tempfile
 import typing
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
@@ -36,6 +34,7 @@ from pathlib import Path
 from typing import Any, Literal, TypeVar
 
 from asr_autopilot.adaptive import AdaptiveSettings
+from asr_autopilot.atomic import set_aside, write_text_atomic
 from asr_autopilot.errors import AsrError, SettingError
 from asr_autopilot.estimation.settings import EkfSettings
 from asr_autopilot.mpc import MpcSettings
@@ -562,18 +561,7 @@ class ParamStore:
             indent=1,
             sort_keys=True,
         )
-        folder = path.parent
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
-        try:
-            with os.fdopen(fd, "w", encoding="utf-8") as out:
-                out.write(text + "\n")
-                out.flush()
-                os.fsync(out.fileno())
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
-        _fsync_dir(folder)
+        write_text_atomic(path, text + "\n")
 
     def _load(self, path: Path) -> None:
         """Apply the stored values; never raises for a bad file, only warns."""
@@ -586,12 +574,7 @@ class ParamStore:
             return
         params = _parse(data)
         if isinstance(params, str):
-            aside = path.with_name(path.name + ".corrupt")
-            try:
-                os.replace(path, aside)
-                kept = f"kept as {aside.name}"
-            except OSError as err:
-                kept = f"could not keep it aside: {err}"
+            kept = set_aside(path)
             self.load_warnings.append(f"{path}: {params}; using defaults, {kept}")
             return
         pending: dict[str, list[tuple[ParamSpec, Any]]] = {}
@@ -658,17 +641,3 @@ def _parse(data: bytes) -> dict[str, Any] | str:
         return f"unsupported version {doc.get('version')!r}"
     params: dict[str, Any] = doc["params"]
     return params
-
-
-def _fsync_dir(folder: Path) -> None:
-    """Make the rename durable; best effort where directories cannot be opened (Windows)."""
-    try:
-        fd = os.open(folder, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)

@@ -1,0 +1,272 @@
+"""Mission items as the MAVLink mission protocol carries them, and their checks.
+
+A :class:`MissionItem` holds exactly the fields of MISSION_ITEM_INT (x, y as the
+integers the message carries: degrees * 1e7 in the global frames, metres * 1e4 in
+LOCAL_NED), so an upload and a download round-trip exact to the integer. The numeric
+values of the MAVLink enums are written out here (this module does not import
+pymavlink: only the I/O layer does); a test checks them against pymavlink's dialect.
+
+:func:`check_item` says what is wrong with an item as the MAV_MISSION_RESULT a vehicle
+answers it with, and a sentence for the STATUSTEXT.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass, replace
+
+from asr_autopilot.errors import AsrError
+
+
+class Frame(enum.IntEnum):
+    """MAV_FRAME values a mission may use."""
+
+    GLOBAL = 0
+    LOCAL_NED = 1
+    MISSION = 2
+    GLOBAL_RELATIVE_ALT = 3
+    GLOBAL_INT = 5
+    GLOBAL_RELATIVE_ALT_INT = 6
+
+
+GLOBAL_FRAMES = frozenset(
+    {Frame.GLOBAL, Frame.GLOBAL_RELATIVE_ALT, Frame.GLOBAL_INT, Frame.GLOBAL_RELATIVE_ALT_INT}
+)
+#: Frames whose z is altitude above mean sea level (not above home): a home item uses one.
+ABSOLUTE_ALT_FRAMES = frozenset({Frame.GLOBAL, Frame.GLOBAL_INT})
+
+
+class Command(enum.IntEnum):
+    """MAV_CMD values the autopilot flies in a mission."""
+
+    NAV_WAYPOINT = 16
+    NAV_LOITER_TIME = 19
+    NAV_RETURN_TO_LAUNCH = 20
+    NAV_DELAY = 93
+    DO_JUMP = 177
+    DO_CHANGE_SPEED = 178
+
+
+#: Commands that move the robot (they need a position frame, except RTL and DELAY).
+NAV_COMMANDS = frozenset(
+    {Command.NAV_WAYPOINT, Command.NAV_LOITER_TIME, Command.NAV_RETURN_TO_LAUNCH, Command.NAV_DELAY}
+)
+#: Commands that take a position.
+POSITION_COMMANDS = frozenset({Command.NAV_WAYPOINT, Command.NAV_LOITER_TIME})
+
+
+class MissionType(enum.IntEnum):
+    """MAV_MISSION_TYPE."""
+
+    MISSION = 0
+    FENCE = 1
+    RALLY = 2
+    ALL = 255
+
+
+class Result(enum.IntEnum):
+    """MAV_MISSION_RESULT: the type field of MISSION_ACK."""
+
+    ACCEPTED = 0
+    ERROR = 1
+    UNSUPPORTED_FRAME = 2
+    UNSUPPORTED = 3
+    NO_SPACE = 4
+    INVALID = 5
+    INVALID_PARAM1 = 6
+    INVALID_PARAM2 = 7
+    INVALID_PARAM3 = 8
+    INVALID_PARAM4 = 9
+    INVALID_PARAM5_X = 10
+    INVALID_PARAM6_Y = 11
+    INVALID_PARAM7 = 12
+    INVALID_SEQUENCE = 13
+    DENIED = 14
+    OPERATION_CANCELLED = 15
+
+
+#: MAV_PROTOCOL_CAPABILITY_MISSION_INT.
+CAPABILITY_MISSION_INT = 4
+#: Most items a mission may hold (the store and the executor are sized by it).
+MAX_ITEMS = 1000
+#: Largest DO_JUMP repeat count accepted (bounded repeats).
+MAX_JUMP_REPEATS = 1000
+#: Slowest and fastest cruise speed DO_CHANGE_SPEED may set, m/s.
+SPEED_RANGE_M_S = (0.01, 2.0)
+#: Longest hold, loiter or delay accepted, s (a day).
+MAX_HOLD_S = 86400.0
+
+
+class MissionItemError(AsrError, ValueError):
+    """An item the vehicle refuses, with the MAV_MISSION_RESULT that says why."""
+
+    def __init__(self, result: Result, seq: int, problem: str) -> None:
+        super().__init__(f"mission item {seq}: {problem}")
+        self.result = result
+        self.seq = seq
+        self.problem = problem
+
+
+@dataclass(frozen=True)
+class MissionItem:
+    """One MISSION_ITEM_INT, field for field (targets aside)."""
+
+    seq: int
+    frame: int
+    command: int
+    current: int = 0
+    autocontinue: int = 1
+    param1: float = 0.0
+    param2: float = 0.0
+    param3: float = 0.0
+    param4: float = 0.0
+    x: int = 0
+    """Latitude * 1e7 in the global frames, north * 1e4 m in LOCAL_NED."""
+    y: int = 0
+    """Longitude * 1e7 in the global frames, east * 1e4 m in LOCAL_NED."""
+    z: float = 0.0
+    """Altitude in m (negative is below the surface), or down in LOCAL_NED."""
+    mission_type: int = MissionType.MISSION
+
+    @property
+    def lat_deg(self) -> float:
+        return self.x * 1e-7
+
+    @property
+    def lon_deg(self) -> float:
+        return self.y * 1e-7
+
+    def with_seq(self, seq: int) -> MissionItem:
+        return replace(self, seq=seq)
+
+
+def _finite_or_nan(value: float) -> bool:
+    return math.isfinite(value) or math.isnan(value)
+
+
+def check_item(item: MissionItem) -> None:
+    """Raise :class:`MissionItemError` if the autopilot cannot fly ``item``.
+
+    NaN is accepted where the spec lets a param mean "unchanged/default" (every param
+    but those that must carry a number: a jump's target and count, a loiter's time).
+    """
+    seq = item.seq
+    try:
+        command = Command(item.command)
+    except ValueError:
+        raise MissionItemError(
+            Result.UNSUPPORTED, seq, f"command {item.command} is not supported"
+        ) from None
+    try:
+        frame = Frame(item.frame)
+    except ValueError:
+        raise MissionItemError(
+            Result.UNSUPPORTED_FRAME, seq, f"frame {item.frame} is not supported"
+        ) from None
+    params = (item.param1, item.param2, item.param3, item.param4)
+    for i, value in enumerate(params):
+        if not _finite_or_nan(value):
+            raise MissionItemError(
+                Result(Result.INVALID_PARAM1 + i), seq, f"param{i + 1} is {value}"
+            )
+    if not _finite_or_nan(item.z):
+        raise MissionItemError(Result.INVALID_PARAM7, seq, f"z is {item.z}")
+    if command in POSITION_COMMANDS:
+        _check_position(item, frame)
+    _PARAM_CHECKS[command](item)
+
+
+def _check_waypoint(item: MissionItem) -> None:
+    _check_range(item, 1, item.param1, 0.0, MAX_HOLD_S, "hold time (s)", nan_ok=True)
+    _check_range(item, 2, item.param2, 0.0, 1000.0, "acceptance radius (m)", nan_ok=True)
+
+
+def _check_loiter(item: MissionItem) -> None:
+    _check_range(item, 1, item.param1, 0.0, MAX_HOLD_S, "loiter time (s)", nan_ok=False)
+
+
+def _check_delay(item: MissionItem) -> None:
+    _check_range(item, 1, item.param1, 0.0, MAX_HOLD_S, "delay (s)", nan_ok=False)
+
+
+def _check_speed(item: MissionItem) -> None:
+    speed = item.param2
+    if not (math.isnan(speed) or speed in (-1.0, -2.0)):  # -1/NaN no change, -2 default
+        _check_range(item, 2, speed, *SPEED_RANGE_M_S, "speed (m/s)", nan_ok=False)
+
+
+def _check_jump(item: MissionItem) -> None:
+    seq = item.seq
+    _check_range(item, 1, item.param1, 0.0, MAX_ITEMS - 1, "jump target (seq)", nan_ok=False)
+    if item.param1 != int(item.param1):
+        raise MissionItemError(Result.INVALID_PARAM1, seq, "jump target must be a whole seq")
+    repeats = item.param2
+    if not (math.isfinite(repeats) and repeats == int(repeats)):
+        raise MissionItemError(Result.INVALID_PARAM2, seq, "jump repeats must be a whole number")
+    if not 0 <= repeats <= MAX_JUMP_REPEATS:
+        raise MissionItemError(
+            Result.INVALID_PARAM2,
+            seq,
+            f"jump repeats {repeats:g} outside [0, {MAX_JUMP_REPEATS}] (-1, for ever, "
+            "is refused: repeats are bounded)",
+        )
+
+
+def _no_params(item: MissionItem) -> None:
+    del item
+
+
+_PARAM_CHECKS = {
+    Command.NAV_WAYPOINT: _check_waypoint,
+    Command.NAV_LOITER_TIME: _check_loiter,
+    Command.NAV_DELAY: _check_delay,
+    Command.NAV_RETURN_TO_LAUNCH: _no_params,
+    Command.DO_CHANGE_SPEED: _check_speed,
+    Command.DO_JUMP: _check_jump,
+}
+
+
+def _check_position(item: MissionItem, frame: Frame) -> None:
+    seq = item.seq
+    if frame is Frame.MISSION:
+        raise MissionItemError(
+            Result.UNSUPPORTED_FRAME, seq, f"{Command(item.command).name} needs a position frame"
+        )
+    if frame in GLOBAL_FRAMES:
+        if not -900_000_000 <= item.x <= 900_000_000:
+            raise MissionItemError(Result.INVALID_PARAM5_X, seq, f"latitude {item.x * 1e-7} deg")
+        if not -1_800_000_000 <= item.y <= 1_800_000_000:
+            raise MissionItemError(Result.INVALID_PARAM6_Y, seq, f"longitude {item.y * 1e-7} deg")
+        if item.x == 0 and item.y == 0:
+            raise MissionItemError(Result.INVALID_PARAM5_X, seq, "position 0, 0 (lat/lon not set)")
+
+
+def _check_range(
+    item: MissionItem, index: int, value: float, lo: float, hi: float, what: str, nan_ok: bool
+) -> None:
+    if math.isnan(value) and nan_ok:
+        return
+    if not (math.isfinite(value) and lo <= value <= hi):
+        raise MissionItemError(
+            Result(Result.INVALID_PARAM1 + index - 1),
+            item.seq,
+            f"param{index} {what} = {value:g}, want [{lo:g}, {hi:g}]",
+        )
+
+
+def check_mission(items: list[MissionItem]) -> None:
+    """Check every item and the references between them (jump targets, seq order)."""
+    if len(items) > MAX_ITEMS:
+        raise MissionItemError(Result.NO_SPACE, len(items) - 1, f"more than {MAX_ITEMS} items")
+    for i, item in enumerate(items):
+        if item.seq != i:
+            raise MissionItemError(Result.INVALID_SEQUENCE, item.seq, f"seq {item.seq} at {i}")
+        check_item(item)
+    for item in items:
+        if item.command == Command.DO_JUMP and int(item.param1) >= len(items):
+            raise MissionItemError(
+                Result.INVALID_PARAM1,
+                item.seq,
+                f"jump target {int(item.param1)} beyond the last item {len(items) - 1}",
+            )

@@ -1,0 +1,424 @@
+"""The vehicle side of the MAVLink mission protocol, as a pure state machine.
+
+:class:`MissionServer` is fed what ground stations send (message name, fields, sender,
+and a monotonic time in s) and returns what to send back, every answer addressed to
+the requester's system and component. :meth:`MissionServer.poll` drives the timeouts.
+It never touches a socket or a clock.
+
+What it does, per https://mavlink.io/en/services/mission.html:
+
+* Upload: MISSION_COUNT -> MISSION_REQUEST_INT(0) -> MISSION_ITEM_INT(0) -> ... ->
+  MISSION_ACK. A request not answered within ``timeout_s`` is sent again, up to
+  ``retries`` times; then the upload is cancelled (MISSION_ACK OPERATION_CANCELLED). An
+  item out of order is requested again (a duplicated or reordered packet never lands in
+  the wrong place); a bad item is refused with its MAV_MISSION_RESULT and a STATUSTEXT;
+  a MISSION_ACK from the uploader before the end cancels. The new mission replaces the
+  old only when every item is in and checked and ``commit`` has stored it: a failed,
+  timed-out or cancelled upload leaves the previous mission in force.
+* Download: MISSION_REQUEST_LIST -> MISSION_COUNT, then any MISSION_REQUEST_INT (or the
+  deprecated MISSION_REQUEST) is answered with MISSION_ITEM_INT from the mission in force,
+  pipelined or repeated, with or without the client's final MISSION_ACK.
+* MISSION_CLEAR_ALL, MISSION_SET_CURRENT (answered with MISSION_CURRENT), and
+  :meth:`set_current` for MAV_CMD_DO_SET_MISSION_CURRENT.
+* Only the flight plan (MAV_MISSION_TYPE_MISSION) is kept: fence and rally transfers are
+  answered MAV_MISSION_UNSUPPORTED.
+* One transfer at a time: while one client uploads or downloads, another client's
+  MISSION_COUNT, MISSION_REQUEST_LIST or MISSION_CLEAR_ALL is refused (MAV_MISSION_DENIED).
+
+Uploads of the deprecated MISSION_ITEM (float x, y) are taken as well, converted to
+the integers MISSION_ITEM_INT carries, since some ground stations still send them.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from asr_autopilot.mission.items import (
+    GLOBAL_FRAMES,
+    MAX_ITEMS,
+    MissionItem,
+    MissionItemError,
+    MissionType,
+    Result,
+    check_item,
+    check_mission,
+)
+from asr_autopilot.supervisor import Severity
+
+Outgoing = tuple[str, dict[str, Any]]
+"""(message name in lower case, fields): what the node encodes and sends."""
+
+
+@dataclass(frozen=True)
+class Peer:
+    """Who sent a message: the address of every answer."""
+
+    system: int
+    component: int
+
+
+class Phase(enum.Enum):
+    IDLE = "idle"
+    UPLOAD = "upload"
+    DOWNLOAD = "download"
+
+
+class MissionCommitError(RuntimeError):
+    """``commit`` could not store the new mission (the old one stays)."""
+
+
+class MissionServer:
+    """The mission in force and the transfer in progress.
+
+    ``commit(items)`` is called with a complete, checked mission before it replaces the
+    one in force (the node stores it on disk there); if it raises, the upload fails with
+    MAV_MISSION_ERROR and nothing changes.
+    """
+
+    def __init__(
+        self,
+        items: list[MissionItem],
+        commit: Callable[[list[MissionItem]], None],
+        timeout_s: float = 1.5,
+        retries: int = 5,
+    ) -> None:
+        self.items: list[MissionItem] = list(items)
+        self.current = 0
+        """Seq of the current item (MISSION_CURRENT)."""
+        self.version = 0
+        """Bumped whenever the mission in force or the current item changes."""
+        self._commit = commit
+        self.timeout_s = timeout_s
+        self.retries = retries
+        self._phase = Phase.IDLE
+        self._peer: Peer | None = None
+        self._count = 0
+        self._received: list[MissionItem] = []
+        self._last_s = 0.0
+        self._retries_left = 0
+        self.counters = {"uploads": 0, "downloads": 0, "refused_items": 0, "timeouts": 0}
+
+    # ------------------------------------------------------------------ input
+    def handle(self, name: str, fields: dict[str, Any], peer: Peer, now_s: float) -> list[Outgoing]:
+        """The answer to one message from ``peer`` (``name`` as pymavlink types it)."""
+        handler = _HANDLERS.get(name)
+        if handler is None:
+            return []
+        self._expire(now_s)
+        return handler(self, fields, peer, now_s)
+
+    def poll(self, now_s: float) -> list[Outgoing]:
+        """Retries and timeouts of the upload in progress (call it every loop)."""
+        if self._phase is not Phase.UPLOAD or now_s - self._last_s < self.timeout_s:
+            self._expire(now_s)
+            return []
+        assert self._peer is not None
+        if self._retries_left > 0:
+            self._retries_left -= 1
+            self._last_s = now_s
+            return [self._request(len(self._received))]
+        peer = self._peer
+        self._end()
+        self.counters["timeouts"] += 1
+        return [
+            _ack(peer, Result.OPERATION_CANCELLED),
+            _text(Severity.WARNING, "Mission upload timed out; previous mission kept"),
+        ]
+
+    def set_current(self, seq: int) -> bool:
+        """Make ``seq`` the current item (MAV_CMD_DO_SET_MISSION_CURRENT); False if out of range."""
+        if not 0 <= seq < len(self.items):
+            return False
+        if seq != self.current:
+            self.current = seq
+            self.version += 1
+        return True
+
+    @property
+    def busy(self) -> bool:
+        return self._phase is not Phase.IDLE
+
+    # --------------------------------------------------------------- upload
+    def _on_count(self, f: dict[str, Any], peer: Peer, now_s: float) -> list[Outgoing]:
+        kind = int(f.get("mission_type", MissionType.MISSION))
+        if kind != MissionType.MISSION:
+            return [_ack(peer, Result.UNSUPPORTED, kind), _unsupported_text(kind)]
+        if self._phase is not Phase.IDLE and self._peer != peer:
+            return [
+                _ack(peer, Result.DENIED),
+                _text(Severity.WARNING, "Mission busy: transfer in progress"),
+            ]
+        count = int(f.get("count", 0))
+        if count > MAX_ITEMS:
+            return [
+                _ack(peer, Result.NO_SPACE),
+                _text(Severity.WARNING, f"Mission refused: {count} items, at most {MAX_ITEMS}"),
+            ]
+        if count == 0:
+            self._end()
+            return self._replace([], peer)
+        self._phase = Phase.UPLOAD
+        self._peer = peer
+        self._count = count
+        self._received = []
+        self._last_s = now_s
+        self._retries_left = self.retries
+        return [self._request(0)]
+
+    def _on_item(self, f: dict[str, Any], peer: Peer, now_s: float, as_int: bool) -> list[Outgoing]:
+        ours = self._phase is Phase.UPLOAD and peer == self._peer
+        if not ours or int(f.get("mission_type", MissionType.MISSION)) != MissionType.MISSION:
+            return []  # a late or stray item: no transfer of this peer to put it in
+        seq = int(f.get("seq", -1))
+        expected = len(self._received)
+        if seq != expected:
+            # A duplicate of one already taken (its request was answered twice) is
+            # dropped; one ahead of the one asked for is asked for again.
+            self._last_s = now_s if seq > expected else self._last_s
+            return [self._request(expected)] if seq > expected else []
+        item = _item(f, as_int)
+        try:
+            check_item(item)
+            self._received.append(item)
+            if len(self._received) == self._count:
+                check_mission(self._received)
+        except MissionItemError as err:
+            return self._refuse(err)
+        self._last_s = now_s
+        self._retries_left = self.retries
+        if len(self._received) < self._count:
+            return [self._request(len(self._received))]
+        items = self._received
+        self._end()
+        return self._replace(items, peer)
+
+    def _on_item_int(self, f: dict[str, Any], peer: Peer, now_s: float) -> list[Outgoing]:
+        return self._on_item(f, peer, now_s, as_int=True)
+
+    def _on_item_float(self, f: dict[str, Any], peer: Peer, now_s: float) -> list[Outgoing]:
+        return self._on_item(f, peer, now_s, as_int=False)
+
+    def _refuse(self, err: MissionItemError) -> list[Outgoing]:
+        assert self._peer is not None
+        peer = self._peer
+        self._end()
+        self.counters["refused_items"] += 1
+        return [
+            _ack(peer, err.result),
+            _text(Severity.WARNING, f"Mission item {err.seq} refused: {err.problem}"),
+        ]
+
+    def _replace(self, items: list[MissionItem], peer: Peer) -> list[Outgoing]:
+        try:
+            self._commit(items)
+        except (OSError, MissionCommitError) as err:
+            return [
+                _ack(peer, Result.ERROR),
+                _text(Severity.ERROR, f"Mission not stored ({err}); previous mission kept"),
+            ]
+        self.items = list(items)
+        self.current = 0
+        self.version += 1
+        self.counters["uploads"] += 1
+        return [_ack(peer, Result.ACCEPTED)]
+
+    def _request(self, seq: int) -> Outgoing:
+        assert self._peer is not None
+        return (
+            "mission_request_int",
+            {**_to(self._peer), "seq": seq, "mission_type": int(MissionType.MISSION)},
+        )
+
+    # ------------------------------------------------------------- download
+    def _on_request_list(self, f: dict[str, Any], peer: Peer, now_s: float) -> list[Outgoing]:
+        kind = int(f.get("mission_type", MissionType.MISSION))
+        if kind != MissionType.MISSION:
+            return [_ack(peer, Result.UNSUPPORTED, kind), _unsupported_text(kind)]
+        if self._phase is not Phase.IDLE and self._peer != peer:
+            return [
+                _ack(peer, Result.DENIED),
+                _text(Severity.WARNING, "Mission busy: transfer in progress"),
+            ]
+        if self._phase is Phase.UPLOAD:
+            self._end()  # the uploader itself gave up and now reads: the old mission stays
+        if self.items:
+            self._phase = Phase.DOWNLOAD
+            self._peer = peer
+            self._last_s = now_s
+        self.counters["downloads"] += 1
+        count = len(self.items)
+        return [
+            (
+                "mission_count",
+                {**_to(peer), "count": count, "mission_type": int(MissionType.MISSION)},
+            )
+        ]
+
+    def _on_request_int(self, f: dict[str, Any], peer: Peer, now_s: float) -> list[Outgoing]:
+        return self._on_request(f, peer, now_s, as_int=True)
+
+    def _on_request_float(self, f: dict[str, Any], peer: Peer, now_s: float) -> list[Outgoing]:
+        return self._on_request(f, peer, now_s, as_int=False)
+
+    def _on_request(
+        self, f: dict[str, Any], peer: Peer, now_s: float, as_int: bool
+    ) -> list[Outgoing]:
+        """An item of the mission in force: MISSION_ITEM_INT, or MISSION_ITEM to a client
+        that asked with the deprecated MISSION_REQUEST."""
+        if int(f.get("mission_type", MissionType.MISSION)) != MissionType.MISSION:
+            return []
+        seq = int(f.get("seq", -1))
+        if not 0 <= seq < len(self.items):
+            return [
+                _ack(peer, Result.INVALID_SEQUENCE),
+                _text(Severity.WARNING, f"Mission has no item {seq}"),
+            ]
+        if self._phase is Phase.DOWNLOAD and self._peer == peer:
+            self._last_s = now_s
+            if seq == len(self.items) - 1:
+                self._end()  # the last one: done, whether or not a final ACK follows
+        return [_item_message(self.items[seq], peer, as_int)]
+
+    def _on_ack(self, f: dict[str, Any], peer: Peer, now_s: float) -> list[Outgoing]:
+        if self._peer != peer:
+            return []
+        if self._phase is Phase.DOWNLOAD:
+            self._end()
+            return []
+        if self._phase is Phase.UPLOAD and int(f.get("type", 0)) != Result.ACCEPTED:
+            self._end()
+            return [_text(Severity.INFO, "Mission upload cancelled; previous mission kept")]
+        return []
+
+    # ---------------------------------------------------------------- others
+    def _on_clear(self, f: dict[str, Any], peer: Peer, now_s: float) -> list[Outgoing]:
+        kind = int(f.get("mission_type", MissionType.MISSION))
+        if kind not in (MissionType.MISSION, MissionType.ALL):
+            return [_ack(peer, Result.UNSUPPORTED, kind), _unsupported_text(kind)]
+        if self._phase is not Phase.IDLE and self._peer != peer:
+            return [
+                _ack(peer, Result.DENIED),
+                _text(Severity.WARNING, "Mission busy: transfer in progress"),
+            ]
+        self._end()
+        out = self._replace([], peer)
+        if kind == MissionType.ALL and out and out[0][1]["type"] == Result.ACCEPTED:
+            out[0][1]["mission_type"] = int(MissionType.ALL)
+        return out
+
+    def _on_set_current(self, f: dict[str, Any], peer: Peer, now_s: float) -> list[Outgoing]:
+        seq = int(f.get("seq", -1))
+        if not self.set_current(seq):
+            return [_text(Severity.WARNING, f"Mission has no item {seq}"), self.current_message()]
+        return [self.current_message()]
+
+    def current_message(self) -> Outgoing:
+        """MISSION_CURRENT: the current item and the item count."""
+        return ("mission_current", {"seq": self.current, "total": len(self.items)})
+
+    # --------------------------------------------------------------- helpers
+    def _expire(self, now_s: float) -> None:
+        """A download the client abandoned ends after the time a transfer may take."""
+        if self._phase is Phase.DOWNLOAD and now_s - self._last_s > self.timeout_s * (
+            self.retries + 1
+        ):
+            self._end()
+
+    def _end(self) -> None:
+        self._phase = Phase.IDLE
+        self._peer = None
+        self._received = []
+        self._count = 0
+
+
+def _to(peer: Peer) -> dict[str, int]:
+    return {"target_system": peer.system, "target_component": peer.component}
+
+
+def _ack(peer: Peer, result: Result, mission_type: int = MissionType.MISSION) -> Outgoing:
+    return ("mission_ack", {**_to(peer), "type": int(result), "mission_type": int(mission_type)})
+
+
+def _text(severity: Severity, text: str) -> Outgoing:
+    return ("statustext", {"severity": int(severity), "text": text})
+
+
+def _unsupported_text(kind: int) -> Outgoing:
+    name = {1: "fence", 2: "rally"}.get(kind, f"type {kind}")
+    return _text(Severity.WARNING, f"Mission: {name} plans are not supported")
+
+
+def _item(f: dict[str, Any], as_int: bool) -> MissionItem:
+    """A MissionItem from MISSION_ITEM_INT fields, or MISSION_ITEM's floats converted."""
+    frame = int(f.get("frame", 0))
+    x, y = f.get("x", 0), f.get("y", 0)
+    if not as_int:
+        scale = 1e7 if frame in GLOBAL_FRAMES else 1e4
+        x = _scaled(float(x), scale)
+        y = _scaled(float(y), scale)
+    return MissionItem(
+        seq=int(f.get("seq", 0)),
+        frame=frame,
+        command=int(f.get("command", 0)),
+        current=int(f.get("current", 0)),
+        autocontinue=int(f.get("autocontinue", 1)),
+        param1=float(f.get("param1", 0.0)),
+        param2=float(f.get("param2", 0.0)),
+        param3=float(f.get("param3", 0.0)),
+        param4=float(f.get("param4", 0.0)),
+        x=int(x),
+        y=int(y),
+        z=float(f.get("z", 0.0)),
+        mission_type=int(f.get("mission_type", MissionType.MISSION)),
+    )
+
+
+def _scaled(value: float, scale: float) -> int:
+    if not math.isfinite(value):
+        return 2**31 - 1  # out of range: check_item refuses it as an invalid position
+    return round(value * scale)
+
+
+def _item_message(item: MissionItem, peer: Peer, as_int: bool) -> Outgoing:
+    x: float = item.x
+    y: float = item.y
+    if not as_int:
+        scale = 1e-7 if item.frame in GLOBAL_FRAMES else 1e-4
+        x, y = item.x * scale, item.y * scale
+    return (
+        "mission_item_int" if as_int else "mission_item",
+        {
+            **_to(peer),
+            "seq": item.seq,
+            "frame": item.frame,
+            "command": item.command,
+            "current": item.current,
+            "autocontinue": item.autocontinue,
+            "param1": item.param1,
+            "param2": item.param2,
+            "param3": item.param3,
+            "param4": item.param4,
+            "x": x,
+            "y": y,
+            "z": item.z,
+            "mission_type": item.mission_type,
+        },
+    )
+
+
+_Handler = Callable[[MissionServer, dict[str, Any], Peer, float], list[Outgoing]]
+_HANDLERS: dict[str, _Handler] = {
+    "MISSION_COUNT": MissionServer._on_count,
+    "MISSION_ITEM_INT": MissionServer._on_item_int,
+    "MISSION_ITEM": MissionServer._on_item_float,
+    "MISSION_REQUEST_LIST": MissionServer._on_request_list,
+    "MISSION_REQUEST_INT": MissionServer._on_request_int,
+    "MISSION_REQUEST": MissionServer._on_request_float,
+    "MISSION_ACK": MissionServer._on_ack,
+    "MISSION_CLEAR_ALL": MissionServer._on_clear,
+    "MISSION_SET_CURRENT": MissionServer._on_set_current,
+}
