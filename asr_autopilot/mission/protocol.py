@@ -39,6 +39,7 @@ from typing import Any
 
 from asr_autopilot.mission.items import (
     GLOBAL_FRAMES,
+    Frame,
     MAX_ITEMS,
     MissionItem,
     MissionItemError,
@@ -207,9 +208,10 @@ class MissionServer:
         peer = self._peer
         self._end()
         self.counters["refused_items"] += 1
+        # The reason first: a client reading the ACK then finds it already there.
         return [
-            _ack(peer, err.result),
             _text(Severity.WARNING, f"Mission item {err.seq} refused: {err.problem}"),
+            _ack(peer, err.result),
         ]
 
     def _replace(self, items: list[MissionItem], peer: Peer) -> list[Outgoing]:
@@ -357,7 +359,7 @@ def _item(f: dict[str, Any], as_int: bool) -> MissionItem:
     frame = int(f.get("frame", 0))
     x, y = f.get("x", 0), f.get("y", 0)
     if not as_int:
-        scale = 1e7 if frame in GLOBAL_FRAMES else 1e4
+        scale = _int_scale(frame)
         x = _scaled(float(x), scale)
         y = _scaled(float(y), scale)
     return MissionItem(
@@ -377,6 +379,14 @@ def _item(f: dict[str, Any], as_int: bool) -> MissionItem:
     )
 
 
+def _int_scale(frame: int) -> float:
+    """MISSION_ITEM_INT's x, y over MISSION_ITEM's: degrees * 1e7 in a global frame, metres
+    * 1e4 in LOCAL_NED, the plain param5/6 otherwise (DO items in MAV_FRAME_MISSION)."""
+    if frame in GLOBAL_FRAMES:
+        return 1e7
+    return 1e4 if frame == Frame.LOCAL_NED else 1.0
+
+
 def _scaled(value: float, scale: float) -> int:
     if not math.isfinite(value):
         return 2**31 - 1  # out of range: check_item refuses it as an invalid position
@@ -387,7 +397,7 @@ def _item_message(item: MissionItem, peer: Peer, as_int: bool) -> Outgoing:
     x: float = item.x
     y: float = item.y
     if not as_int:
-        scale = 1e-7 if item.frame in GLOBAL_FRAMES else 1e-4
+        scale = 1.0 / _int_scale(item.frame)
         x, y = item.x * scale, item.y * scale
     return (
         "mission_item_int" if as_int else "mission_item",

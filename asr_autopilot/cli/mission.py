@@ -1,0 +1,168 @@
+"""``asr-mission``: upload, download, clear and start a vehicle's mission over MAVLink."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable
+from pathlib import Path
+
+from asr_autopilot.links import LinkOpenError
+from asr_autopilot.mission.client import (
+    DEFAULT_RETRIES,
+    DEFAULT_TIMEOUT_S,
+    DEFAULT_URL,
+    MissionClient,
+    MissionProtocolError,
+)
+from asr_autopilot.mission.files import (
+    MissionFileError,
+    file_format,
+    format_wpl,
+    read_mission,
+    write_mission,
+)
+from asr_autopilot.mission.items import MissionItem
+
+PROG = "asr-mission"
+EXIT_OK = 0
+EXIT_PROTOCOL = 1
+"""The vehicle refused, or did not answer."""
+EXIT_USAGE = 2
+"""A bad file, bad arguments, or a link that cannot be opened."""
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog=PROG,
+        description="Upload, download, clear or start the mission of a MAVLink vehicle "
+        "(asr-autopilot, or any autopilot speaking the mission protocol). Files: "
+        "QGroundControl .plan, or QGC WPL 110 text (.waypoints, .txt, .wpl) as MAVProxy "
+        "and Mission Planner write it.",
+        epilog="Progress goes to stderr, the result to stdout. Exit status: 0 done, "
+        "1 the vehicle refused or did not answer, 2 bad file, arguments or link.",
+    )
+    p.add_argument(
+        "--connect",
+        default=DEFAULT_URL,
+        metavar="URL",
+        help=f"link to the vehicle (default {DEFAULT_URL}, where asr-autopilot sends its "
+        "ground-station traffic): udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT or a "
+        "serial port DEVICE[,BAUD]",
+    )
+    p.add_argument(
+        "--timeout",
+        type=float,
+        default=DEFAULT_TIMEOUT_S,
+        metavar="S",
+        help=f"seconds to wait for each answer before sending again (default "
+        f"{DEFAULT_TIMEOUT_S:g})",
+    )
+    p.add_argument(
+        "--retries",
+        type=int,
+        default=DEFAULT_RETRIES,
+        metavar="N",
+        help=f"times to send again before giving up (default {DEFAULT_RETRIES})",
+    )
+    commands = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    up = commands.add_parser("upload", help="replace the vehicle's mission with FILE's")
+    up.add_argument("file", type=Path, metavar="FILE", help=".plan, .waypoints, .txt or .wpl")
+    down = commands.add_parser(
+        "download", help="save the vehicle's mission to FILE (no FILE: print it as WPL text)"
+    )
+    down.add_argument(
+        "file", type=Path, nargs="?", default=None, metavar="FILE", help="where to save it"
+    )
+    commands.add_parser("clear", help="remove the vehicle's mission")
+    commands.add_parser("start", help="start the mission (MAV_CMD_MISSION_START)")
+    return p
+
+
+class _UsageError(ValueError):
+    """A bad argument, reported as one line with exit status 2."""
+
+
+def _say(text: str) -> None:
+    print(text, file=sys.stderr, flush=True)
+
+
+def _progress(operation: str, done: int, total: int) -> None:
+    _say(f"{operation}: item {done}/{total}")
+
+
+def _prepare(args: argparse.Namespace) -> list[MissionItem]:
+    """Check the arguments and read the file to upload, before any link is opened."""
+    if not args.timeout > 0.0:
+        raise _UsageError(f"--timeout must be positive, got {args.timeout:g}")
+    if args.retries < 0:
+        raise _UsageError(f"--retries must be 0 or more, got {args.retries}")
+    if args.command == "upload":
+        return read_mission(args.file).items
+    if args.command == "download" and args.file is not None:
+        file_format(args.file)  # an unknown extension fails before the transfer
+    return []
+
+
+def _upload(client: MissionClient, args: argparse.Namespace, items: list[MissionItem]) -> None:
+    client.upload(items)
+    print(f"uploaded {len(items)} items from {args.file}")
+
+
+def _download(client: MissionClient, args: argparse.Namespace, _: list[MissionItem]) -> None:
+    got = client.download()
+    if args.file is None:
+        sys.stdout.write(format_wpl(got, "<stdout>"))
+    else:
+        write_mission(args.file, got)
+        print(f"downloaded {len(got)} items to {args.file}")
+
+
+def _clear(client: MissionClient, _args: argparse.Namespace, _: list[MissionItem]) -> None:
+    client.clear()
+    print("mission cleared")
+
+
+def _start(client: MissionClient, _args: argparse.Namespace, _: list[MissionItem]) -> None:
+    client.start()
+    print("mission started")
+
+
+_COMMANDS: dict[str, Callable[[MissionClient, argparse.Namespace, list[MissionItem]], None]] = {
+    "upload": _upload,
+    "download": _download,
+    "clear": _clear,
+    "start": _start,
+}
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``asr-mission``."""
+    args = _parser().parse_args(argv)
+    try:
+        items = _prepare(args)
+        client = MissionClient.open(
+            args.connect, timeout_s=args.timeout, retries=args.retries, progress=_progress
+        )
+    except (_UsageError, MissionFileError, LinkOpenError) as err:
+        _say(f"{PROG}: {err}")
+        return EXIT_USAGE
+    try:
+        with client:
+            _say(f"{PROG}: waiting for a vehicle on {args.connect}")
+            _say(f"{PROG}: vehicle is system {client.connect()}")
+            _COMMANDS[args.command](client, args, items)
+    except MissionProtocolError as err:
+        _say(f"{PROG}: {err}")
+        return EXIT_PROTOCOL
+    except MissionFileError as err:
+        _say(f"{PROG}: {err}")
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        _say(f"{PROG}: interrupted")
+        return 130
+    return EXIT_OK
+
+
+if __name__ == "__main__":
+    sys.exit(main())
