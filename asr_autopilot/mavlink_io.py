@@ -24,6 +24,8 @@ os.environ.setdefault("MAVLINK20", "1")  # before pymavlink is imported: MAVLink
 
 from pymavlink import mavutil
 
+#: Largest datagram read in one call (pymavlink's UDP_MAX_PACKET_LEN).
+UDP_MAX_PACKET_LEN = 65535
 #: Wall seconds a silent udpin peer keeps its place before another address may take it
 #: (an autopilot restarted on a new source port).
 PEER_TIMEOUT_S = 2.0
@@ -45,7 +47,11 @@ def wait_readable(fds: Sequence[int], timeout_s: float, spin_s: float = 0.0) -> 
 
     With ``spin_s`` > 0 it first polls without sleeping for up to that long: in a
     lockstep exchange the answer comes within a millisecond, and a process that sleeps
-    in select is woken ~0.3 ms late on a VM, twice per handshake.
+    in select is woken ~0.3 ms late on a VM, twice per handshake. Between two polls it
+    yields the CPU (``sched_yield``): a bare poll loop takes a core from the peer it
+    waits for whenever both land on one core (the peer then waits a whole time slice,
+    several ms), and on this kind of VM a busy loop on one vCPU slows Python on the
+    other by ~40 %; yielding costs the poll loop next to nothing.
     """
     timeout_s = max(0.0, timeout_s)
     if spin_s > 0.0:
@@ -54,6 +60,7 @@ def wait_readable(fds: Sequence[int], timeout_s: float, spin_s: float = 0.0) -> 
             readable: list[int] = select.select(fds, [], [], 0.0)[0]
             if readable:
                 return readable
+            os.sched_yield()
     ready: list[int] = select.select(fds, [], [], timeout_s)[0]
     return ready
 
@@ -72,9 +79,21 @@ class Incoming:
 
     @property
     def fields(self) -> dict[str, Any]:
-        """The message's fields by name (``to_dict`` is costly: only when asked)."""
+        """The message's fields by name, decoded on first use.
+
+        What pymavlink's ``to_dict`` gives (char arrays as ``str``, ``mavpackettype``
+        included), built here without its method call per field: this runs for every
+        message of every frame.
+        """
         if self._fields is None:
-            self._fields = dict(self._msg.to_dict())
+            msg = self._msg
+            fields: dict[str, Any] = {"mavpackettype": self.type}
+            for name in msg.get_fieldnames():
+                value = getattr(msg, name)
+                if isinstance(value, bytes):  # as pymavlink's format_attr
+                    value = value.decode(errors="backslashreplace").rstrip("\x00")
+                fields[name] = value
+            self._fields = fields
         return self._fields
 
 
@@ -145,6 +164,11 @@ class MavlinkEndpoint:
         self.peer: tuple[str, int] | None = None
         """udpin: the address of the one peer, once it has sent a valid message."""
         self._peer_heard = 0.0
+        conn = self._conn
+        self._udp_client = (
+            isinstance(conn, mavutil.mavudp) and not conn.udp_server and not conn.broadcast
+        )
+        """udpout: read by :meth:`_receive_udp_stream`."""
 
     def fileno(self) -> int:
         """Descriptor to wait on for incoming data."""
@@ -176,6 +200,8 @@ class MavlinkEndpoint:
         try:
             if getattr(self._conn, "udp_server", False):
                 self._receive_datagrams(out)
+            elif self._udp_client:
+                self._receive_udp_stream(out)
             else:
                 self._receive_stream(out)
         except OSError as failure:
@@ -197,6 +223,41 @@ class MavlinkEndpoint:
                 return
             self._keep(msg, out)
 
+    def _receive_udp_stream(self, out: list[Incoming]) -> None:
+        """udpout: every waiting datagram, parsed as the one stream pymavlink's
+        ``recv_msg`` parses, without its per-message costs.
+
+        ``recv_msg`` makes one ``recvfrom`` per message (each one more than the frame
+        holds fails with EAGAIN, an exception) and keeps per-message bookkeeping
+        (``post_message``) nothing here reads; the udpin path skips it too. Messages,
+        their order and the bad-frame count are those ``recv_msg`` gives: the bytes go
+        through the same parser, whose buffer carries a frame split across datagrams.
+        """
+        conn = self._conn
+        sock = conn.port
+        while True:
+            try:
+                data = sock.recv(UDP_MAX_PACKET_LEN)
+            except (BlockingIOError, InterruptedError):
+                return
+            except ConnectionRefusedError:  # ICMP port unreachable for an earlier send
+                continue
+            if conn.first_byte:
+                conn.auto_mavlink_version(data)
+            mav = conn.mav
+            chunk: bytes = data
+            while True:
+                try:
+                    msg = mav.parse_char(chunk)
+                except Exception:  # pymavlink raises on some malformed frames
+                    self.stats.bad_data += 1
+                    chunk = b""
+                    continue
+                if msg is None:
+                    break
+                self._keep(msg, out)
+                chunk = b""
+
     def _keep(self, msg: Any, out: list[Incoming]) -> bool:
         if msg.get_type() == "BAD_DATA":
             self.stats.bad_data += 1
@@ -216,7 +277,7 @@ class MavlinkEndpoint:
         sock = self._conn.port
         while True:
             try:
-                data, addr = sock.recvfrom(65535)
+                data, addr = sock.recvfrom(UDP_MAX_PACKET_LEN)
             except (BlockingIOError, InterruptedError):
                 return
             except ConnectionRefusedError:  # ICMP port unreachable for an earlier send

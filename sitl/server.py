@@ -58,8 +58,11 @@ STREAM_IDS = {
 STREAM_BY_ID = {sid: name for name, sid in STREAM_IDS.items()}
 #: One message to send: its pymavlink name and keyword fields.
 Message = tuple[str, dict[str, Any]]
-#: Wall time a lockstep wait polls before it sleeps (see MavlinkEndpoint.wait).
-LOCKSTEP_SPIN_S = 0.002
+#: Wall time a lockstep wait polls before it sleeps (see MavlinkEndpoint.wait): longer
+#: than the peer's control step (~2-3 ms for asr-autopilot), so the echo finds the SITL
+#: polling, not asleep (a wake-up costs ~0.1 ms a frame). The poll yields the CPU
+#: between polls, so it costs the peer next to nothing.
+LOCKSTEP_SPIN_S = 0.01
 #: Simulated seconds between two reports of bad input (only when something changed).
 STATS_PERIOD_S = 5.0
 
@@ -254,17 +257,22 @@ class SitlServer:
     # -------------------------------------------------------------- output
     def _emit_due(self) -> bool:
         sent = False
+        state: PlantState | None = None
         for name, every in self.intervals.items():
             if every and self.steps % every == 0:
-                self._emit(name)
+                # One snapshot of the plant for every stream due at this step.
+                state = self.plant.state if state is None else state
+                self._emit(name, state)
                 sent = True
         if self.t_s >= self._next_stats_s:
             self._next_stats_s += STATS_PERIOD_S
             self._report_bad_input()
         return sent
 
-    def _emit(self, name: str) -> None:
-        for msg_name, fields in self._emitters[name](self.t_s, self.plant.state):
+    def _emit(self, name: str, state: PlantState | None = None) -> None:
+        """Send stream ``name`` now, from ``state`` (default: the plant's state now)."""
+        state = self.plant.state if state is None else state
+        for msg_name, fields in self._emitters[name](self.t_s, state):
             self.link.send(msg_name, **fields)
 
     @staticmethod

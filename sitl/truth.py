@@ -47,7 +47,7 @@ class TruthWriter:
         if self._csv is not None:
             self._csv.write(",".join(repr(float(v)) for v in row) + "\n")
         else:
-            self._rows.append(tuple(float(v) for v in row))
+            self._rows.append(tuple(map(float, row)))
         self.rows_written += 1
 
     def flush(self) -> None:

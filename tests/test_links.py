@@ -211,6 +211,45 @@ def test_udpin_and_udpout_links_exchange_heartbeats() -> None:
         assert listener.reconnects == 0 and talker.reconnects == 0
 
 
+def test_udpout_reads_its_datagrams_as_one_stream() -> None:
+    """Frames batched in one datagram, a frame split over two and garbage between frames
+    arrive as a serial port would deliver them: in order, the garbage counted."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as board:
+        board.bind(("127.0.0.1", 0))
+        port = board.getsockname()[1]
+        with Link(f"udpout:127.0.0.1:{port}", 255, 190, name="vehicle") as link:
+            heartbeat(link)  # so the board knows where the link listens
+            assert select.select([board], [], [], 5.0)[0], "no datagram from udpout"
+            _, link_addr = board.recvfrom(65535)
+            split = len(FRAMES[3]) // 2
+            for datagram in (
+                FRAMES[0] + FRAMES[1],
+                FRAMES[2] + FRAMES[3][:split],
+                FRAMES[3][split:],
+                b"garbage, not a frame",
+                FRAMES[4],
+            ):
+                board.sendto(datagram, link_addr)
+            got = receive_until(link, lambda g: len(g) >= 5)
+            assert custom_modes(got) == [0, 1, 2, 3, 4]
+            assert all(m.src_system == 1 for m in got)
+            assert link.stats.messages == 5
+            assert link.stats.bad_data > 0
+
+
+def test_char_array_fields_come_as_text() -> None:
+    port = free_udp_port()
+    with (
+        Link(f"udpin:127.0.0.1:{port}", 1, 1, name="gcs") as listener,
+        Link(f"udpout:127.0.0.1:{port}", 255, 190, name="vehicle") as talker,
+    ):
+        talker.send("statustext", severity=6, text=b"Armed")
+        (msg,) = receive_until(listener, bool)
+        assert msg.fields["text"] == "Armed"  # str, the NUL padding gone
+        assert msg.fields["severity"] == 6
+        assert msg.fields["mavpackettype"] == "STATUSTEXT"
+
+
 def test_a_udp_port_in_use_is_a_one_line_error() -> None:
     port = free_udp_port()
     with Link(f"udpin:127.0.0.1:{port}", 1, 1, name="gcs") as first:

@@ -19,15 +19,19 @@ from asr_autopilot.model import SwayModel
 from asr_autopilot.mpc import IncrementalMpc
 from asr_autopilot.node import vehicle_io
 from asr_autopilot.node.control import ControlChain
-from asr_autopilot.node.guidance import crabbed
+from asr_autopilot.node.guidance import Guidance, crabbed
 from asr_autopilot.node.navigation import Navigator
 from asr_autopilot.node.settings import (
     HomeSettings,
     TelemetrySettings,
+    TrackSettings,
     VehicleIoSettings,
     load_autopilot,
 )
 from asr_autopilot.node.streams import Streams
+from asr_autopilot.scenarios import make_scenario
+from asr_autopilot.supervisor import Mode
+from asr_autopilot.trajectory import ReferenceTrajectory
 
 CONTROLLER = load_controller(preset_path("asr"))
 HOME = (39.96, 116.30)
@@ -106,6 +110,25 @@ def test_a_crabbed_reference_makes_good_the_path_over_ground(
         ground, speed * np.array([math.cos(heading), math.sin(heading)]), atol=1e-12
     )
     assert abs(out[2] - heading) < math.pi / 2  # the short way round, unwrapped near the path
+
+
+def test_the_track_target_reports_its_reference_point_and_the_cross_track_error() -> None:
+    track, guidance = TrackSettings(path="rectangle"), CONTROLLER.guidance
+    g = Guidance(guidance, track, 0.05, 10)
+    g.start_track(10.0)
+    nav = _nav(north_m=0.4, east_m=2.1, yaw_rad=0.3, current_north_m_s=0.02, sway_m_s=0.01)
+    target = g.target(Mode.TRACK, 23.0, nav)
+    assert target is not None
+    base = make_scenario("rectangle", guidance.cruise_speed_m_s, guidance.corner_radius_m)
+    want = ReferenceTrajectory(base.trajectory.path, base.trajectory.speed_m_s, 10.0)
+    drift = nav.drift_m_s()
+    assert np.array_equal(target.window, crabbed(want.window(23.0, 0.05, 10), drift))
+    now = crabbed(want.at(23.0)[None, :], drift)[0]
+    assert np.array_equal(target.now, now)
+    assert target.cross_track_m == want.path.nearest(0.4, 2.1).cross_track_m
+    dn, de = now[0] - 0.4, now[1] - 2.1
+    assert target.distance_m == pytest.approx(math.hypot(dn, de))
+    assert target.bearing_rad == pytest.approx(math.atan2(de, dn))
 
 
 def test_a_row_at_rest_or_slower_than_the_drift_is_left_alone() -> None:
@@ -234,6 +257,8 @@ def test_pulses_always_stay_inside_the_pwm_range(
     )
     window = np.tile([offset, -offset, 0.0, 0.2, 0.0], (CONTROLLER.mpc.prediction_horizon, 1))
     pwm = CONTROLLER.vehicle.pwm
+    jets = CONTROLLER.vehicle.thrusters
+    limits = ([j.max_forward_n for j in jets], [j.max_reverse_n for j in jets])
     nav = _nav(
         yaw_rad=yaw,
         surge_m_s=surge,
@@ -244,6 +269,9 @@ def test_pulses_always_stay_inside_the_pwm_range(
     for _ in range(3):
         cmd = chain.step(nav, window)
         assert all(pwm.min_us <= p <= pwm.max_us for p in cmd.pulses_us)
+        # and the wrench it reports is exactly what the PWM map gives for those pulses
+        thrust = pwm.pwm_to_thrust(cmd.pulses_us, *limits, [j.reversed for j in jets])
+        assert np.array_equal(cmd.tau_applied, chain.allocator.L @ thrust)
     neutral = chain.neutral()
     assert neutral.pulses_us == (pwm.neutral_us,) * 4
     assert not np.any(neutral.tau_applied)

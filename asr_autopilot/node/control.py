@@ -55,6 +55,8 @@ class ControlChain:
         self._rev = np.array([j.max_reverse_n for j in jets])
         self._flip = np.array([j.reversed for j in jets])
         self.channels = tuple(j.channel for j in jets)
+        self._thrust_at_pulse = _pulse_tables(vehicle)
+        self._jet_index = np.arange(len(jets))
         self.mpc = IncrementalMpc(vehicle.model, mpc, adaptive, sway)
         self.consecutive_failures = 0
         self._active = False
@@ -101,10 +103,28 @@ class ControlChain:
         thrust = self.allocator.allocate(result.tau).thrust_n
         pwm = self.vehicle.pwm
         pulses = pwm.thrust_to_pwm(thrust, self._fwd, self._rev, self._flip)
-        applied = self.allocator.L @ pwm.pwm_to_thrust(pulses, self._fwd, self._rev, self._flip)
+        applied_thrust = self._thrust_at_pulse[self._jet_index, pulses - pwm.min_us]
+        applied = self.allocator.L @ applied_thrust
         return Command(
             pulses_us=tuple(int(p) for p in pulses),
             tau_command=result.tau,
             tau_applied=applied,
             mpc=result,
         )
+
+
+def _pulse_tables(vehicle: VehicleConfig) -> FloatArray:
+    """Thrust of each jet (rows) at every pulse width from min_us to max_us (columns), N.
+
+    Pulses are integers inside the PWM map's range, so ``pwm_to_thrust`` of a step's
+    pulses is a look-up in this table: the same numbers (the map is elementwise),
+    without its numpy calls in every step.
+    """
+    pwm = vehicle.pwm
+    pulses = np.arange(pwm.min_us, pwm.max_us + 1)
+    rows = [
+        pwm.pwm_to_thrust(pulses, j.max_forward_n, j.max_reverse_n, j.reversed)
+        for j in vehicle.thrusters
+    ]
+    table: FloatArray = np.array(rows, dtype=np.float64)
+    return table

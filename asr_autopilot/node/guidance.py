@@ -10,7 +10,9 @@ Pure: vehicle time in, arrays out.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 import numpy.typing as npt
@@ -27,11 +29,9 @@ FloatArray = npt.NDArray[np.float64]
 
 
 @dataclass(frozen=True)
-class Target:
-    """The reference for one control step."""
+class TargetReport:
+    """Where the robot is against its reference: what NAV_CONTROLLER_OUTPUT reports."""
 
-    window: FloatArray
-    """eta_ref(k+1..k+Np), shape (Np, 5): north, east, heading (unwrapped), u, r."""
     now: FloatArray
     """The reference state at this instant, shape (5,)."""
     cross_track_m: float
@@ -40,6 +40,46 @@ class Target:
     """Distance from the robot to the reference point, m."""
     bearing_rad: float
     """Bearing from the robot to the reference point, rad from north."""
+
+
+@dataclass(frozen=True)
+class Target:
+    """The reference for one control step.
+
+    Only :attr:`window` is needed for the command; the rest (the point of the path
+    nearest to the robot costs more than the window) is computed on first use, which is
+    the telemetry's, after the step's command has gone out.
+    """
+
+    window: FloatArray
+    """eta_ref(k+1..k+Np), shape (Np, 5): north, east, heading (unwrapped), u, r."""
+    make_report: Callable[[], TargetReport] = field(repr=False, compare=False)
+    """Computes :attr:`report` for this step's estimate and instant."""
+
+    @cached_property
+    def report(self) -> TargetReport:
+        """The reference point and the errors against it (computed once)."""
+        return self.make_report()
+
+    @property
+    def now(self) -> FloatArray:
+        """The reference state at this instant, shape (5,)."""
+        return self.report.now
+
+    @property
+    def cross_track_m(self) -> float:
+        """Signed distance from the path (positive: the robot is to starboard of it), m."""
+        return self.report.cross_track_m
+
+    @property
+    def distance_m(self) -> float:
+        """Distance from the robot to the reference point, m."""
+        return self.report.distance_m
+
+    @property
+    def bearing_rad(self) -> float:
+        """Bearing from the robot to the reference point, rad from north."""
+        return self.report.bearing_rad
 
 
 class Guidance:
@@ -90,9 +130,13 @@ class Guidance:
             return None
         drift = nav.drift_m_s()
         window = crabbed(trajectory.window(t_s, self.dt_s, self.horizon), drift)
-        now = crabbed(trajectory.at(t_s)[None, :], drift)[0]
-        projection = trajectory.path.nearest(nav.north_m, nav.east_m)
-        return _target(window, now, projection.cross_track_m, nav)
+
+        def report() -> TargetReport:
+            now = crabbed(trajectory.at(t_s)[None, :], drift)[0]
+            projection = trajectory.path.nearest(nav.north_m, nav.east_m)
+            return _report(now, projection.cross_track_m, nav)
+
+        return Target(window, report)
 
     def _hold_target(self, hold: FloatArray, nav: NavState) -> Target:
         window = np.tile(hold, (self.horizon, 1))
@@ -127,9 +171,14 @@ def crabbed(rows: FloatArray, drift_m_s: FloatArray) -> FloatArray:
 
 
 def _target(window: FloatArray, now: FloatArray, cross_track_m: float, nav: NavState) -> Target:
+    """A target whose report is known already (cheap to compute: no path search)."""
+    report = _report(now, cross_track_m, nav)
+    return Target(window, lambda: report)
+
+
+def _report(now: FloatArray, cross_track_m: float, nav: NavState) -> TargetReport:
     dn, de = float(now[0]) - nav.north_m, float(now[1]) - nav.east_m
-    return Target(
-        window=window,
+    return TargetReport(
         now=now,
         cross_track_m=cross_track_m,
         distance_m=math.hypot(dn, de),

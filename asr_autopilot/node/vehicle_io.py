@@ -148,14 +148,20 @@ def battery(fields: Mapping[str, Any]) -> BatterySample:
     )
 
 
+_IGNORE_ALL = tuple(
+    (f"chan{ch}_raw", UINT16_MAX if ch <= _LEGACY_CHANNELS else 0)
+    for ch in range(1, RC_OVERRIDE_CHANNELS + 1)
+)
+"""Every channel's "leave it alone" value, built once (the override goes out every step)."""
+
+
 def override_fields(
     target_system: int, channels: Sequence[int], pulses_us: Sequence[int]
 ) -> dict[str, int]:
     """RC_CHANNELS_OVERRIDE fields: ``pulses_us[i]`` on channel ``channels[i]`` (1-based),
     every other channel left alone (ignore markers, never 0 on 1..8)."""
     out = {"target_system": target_system, "target_component": 0}
-    for ch in range(1, RC_OVERRIDE_CHANNELS + 1):
-        out[f"chan{ch}_raw"] = UINT16_MAX if ch <= _LEGACY_CHANNELS else 0
+    out.update(_IGNORE_ALL)
     for ch, pulse in zip(channels, pulses_us, strict=True):
         out[f"chan{ch}_raw"] = int(pulse)
     return out
