@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 from sitl_harness import free_udp_port
+from udp_proxy import Faults, UdpProxy
 
 from asr_autopilot.config import config_dir
 from asr_autopilot.groundstation import GroundStation
@@ -49,6 +50,7 @@ class Stack:
     sitl_port: int
     params: Path
     autopilot_cmd: list[str]
+    proxy: UdpProxy | None = None
 
     def alive(self) -> bool:
         return self.sitl.poll() is None and self.autopilot.poll() is None
@@ -95,10 +97,17 @@ def running_stack(
     sitl_args: Sequence[str] = (),
     autopilot_args: Sequence[str] = (),
     lockstep: bool = True,
+    gcs_faults: Faults | None = None,
 ) -> Iterator[Stack]:
-    """asr-sitl (lockstep, truth file), asr-autopilot and a GroundStation for the block."""
+    """asr-sitl (lockstep, truth file), asr-autopilot and a GroundStation for the block.
+
+    With ``gcs_faults`` the GCS link runs through a :class:`UdpProxy` with those faults
+    both ways (``stack.proxy``).
+    """
     tmp_path.mkdir(parents=True, exist_ok=True)
     sitl_port, gcs_port = free_udp_port(), free_udp_port()
+    proxy = None if gcs_faults is None else UdpProxy(gcs_port, gcs_faults, seed=7)
+    autopilot_gcs_port = gcs_port if proxy is None else proxy.port
     truth = tmp_path / "truth.npz"
     params = tmp_path / "params.json"
     sitl_cmd = [
@@ -119,19 +128,23 @@ def running_stack(
         "--vehicle",
         f"udpout:127.0.0.1:{sitl_port}",
         "--gcs",
-        f"udpout:127.0.0.1:{gcs_port}",
+        f"udpout:127.0.0.1:{autopilot_gcs_port}",
         "--params",
         str(params),
+        "--mission",
+        str(tmp_path / "mission.json"),
         *autopilot_args,
     ]
     gcs = GroundStation(f"udpin:127.0.0.1:{gcs_port}")
     sitl = _popen(sitl_cmd)
     autopilot = _popen(ap_cmd)
-    stack = Stack(sitl, autopilot, gcs, truth, sitl_port, params, ap_cmd)
+    stack = Stack(sitl, autopilot, gcs, truth, sitl_port, params, ap_cmd, proxy)
     try:
         yield stack
     finally:
         gcs.close()
+        if proxy is not None:
+            proxy.close()
         for proc in (stack.autopilot, stack.sitl):
             if proc.poll() is None:
                 proc.terminate()

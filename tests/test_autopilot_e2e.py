@@ -43,7 +43,7 @@ def test_the_vehicle_announces_itself_and_answers_commands(tmp_path: Path) -> No
         version = gcs.wait_for("AUTOPILOT_VERSION", 5.0, since=0)
         caps = int(version.fields["capabilities"])
         assert caps & CAP_MAVLINK2 and caps & CAP_PARAM_C_CAST
-        assert not caps & CAP_MISSION_INT  # no mission protocol yet: not claimed
+        assert caps & CAP_MISSION_INT  # the mission protocol with MISSION_ITEM_INT
         # Streams: the configured ones arrive; SET_MESSAGE_INTERVAL can stop one.
         for kind in ("ATTITUDE", "LOCAL_POSITION_NED", "NAV_CONTROLLER_OUTPUT", "SYS_STATUS"):
             gcs.wait_for(kind, 10.0)

@@ -337,3 +337,13 @@ def test_the_enum_values_are_pymavlinks() -> None:
     ):
         for member in enum_cls:
             assert getattr(mavlink, prefix + member.name) == member.value, member
+
+
+def test_the_last_item_sent_again_after_a_lost_ack_gets_the_ack_again() -> None:
+    v = Vehicle()
+    assert acks(upload(v, [wp(0), wp(1)])) == [Result.ACCEPTED]
+    # the ACK was lost: the uploader sends its last item again, and only it is answered
+    again = v.server.handle("MISSION_ITEM_INT", fields(wp(1)), QGC, 1.0)
+    assert acks(again) == [Result.ACCEPTED] and v.committed == [[wp(0), wp(1)]]
+    assert v.server.handle("MISSION_ITEM_INT", fields(wp(1)), MAVPROXY, 1.0) == []
+    assert v.server.handle("MISSION_ITEM_INT", fields(wp(0)), QGC, 1.0) == []

@@ -43,10 +43,10 @@ def runner(items: list[MissionItem], **settings: object) -> MissionRunner:
 
 
 def fly(
-    r: MissionRunner, seconds: float, lag_steps: int = 0
+    r: MissionRunner, seconds: float, lag_steps: int = 0, start: tuple[float, float] = (0.0, 0.0)
 ) -> tuple[list[tuple[float, EventKind, int]], np.ndarray]:
     """A robot that is where the reference was ``lag_steps`` steps ago; events with times."""
-    pos = np.zeros(3)
+    pos = np.array([*start, 0.0])
     log: list[tuple[float, EventKind, int]] = []
     track = []
     history: list[np.ndarray] = []
@@ -171,3 +171,18 @@ def test_global_waypoints_are_placed_about_home() -> None:
     )
     north, east = ned_of(*HOME)(item)
     assert north == pytest.approx(1.0, abs=0.01) and abs(east) < 1e-9
+
+
+def test_a_leg_that_ends_where_it_began_is_followed_in_order() -> None:
+    # Back to the start: the robot there at the outset is not "past" every waypoint.
+    items = [
+        local(0, 1.5, 0.0),
+        local(1, 1.5, 1.5),
+        local(2, 0.0, 1.5),
+        local(3, 0.0, 0.0, param1=2.0),
+    ]
+    # 1 mm closer to the leg's last segment than to its first
+    log, _ = fly(runner(items), 60.0, start=(0.001, 0.003))
+    times = {s: t for t, kind, s in log if kind is EventKind.REACHED}
+    assert list(times) == [0, 1, 2, 3]
+    assert times[0] > 5.0 and times[1] - times[0] > 5.0 and times[3] - times[2] > 5.0, times

@@ -27,6 +27,11 @@ def default_params_path() -> Path:
     return Path(state) / "asr-autopilot" / "params.json"
 
 
+def default_mission_path() -> Path:
+    """Where the mission in force is kept: $XDG_STATE_HOME/asr-autopilot/mission.json."""
+    return default_params_path().with_name("mission.json")
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="asr-autopilot",
@@ -61,6 +66,14 @@ def _parser() -> argparse.ArgumentParser:
         help=f"where parameters set over MAVLink persist (default {default_params_path()})",
     )
     p.add_argument(
+        "--mission",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="where the mission uploaded from a ground station is kept across restarts "
+        f"(default {default_mission_path()})",
+    )
+    p.add_argument(
         "--log-level",
         default="info",
         choices=("debug", "info", "warning", "error"),
@@ -81,6 +94,8 @@ def main(argv: list[str] | None = None) -> int:
         params_path = args.params or default_params_path()
         params_path.parent.mkdir(parents=True, exist_ok=True)
         params = make_store(config, params_path)
+        mission_path = args.mission or default_mission_path()
+        mission_path.parent.mkdir(parents=True, exist_ok=True)
     except (AsrError, OSError) as err:
         print(f"asr-autopilot: {err}", file=sys.stderr)
         return 2
@@ -111,13 +126,14 @@ def main(argv: list[str] | None = None) -> int:
 
     signal.signal(signal.SIGINT, request_stop)
     signal.signal(signal.SIGTERM, request_stop)
-    node = Node(config, vehicle, gcs, params)
+    node = Node(config, vehicle, gcs, params, mission_path)
     log.info(
-        "vehicle %s, gcs %s, controller %s, parameters %s",
+        "vehicle %s, gcs %s, controller %s, parameters %s, mission %s",
         args.vehicle,
         args.gcs,
         config.controller.source,
         params_path,
+        mission_path,
     )
     node.run(lambda: stop["requested"])
     log.info("stopped: thrusters neutral")

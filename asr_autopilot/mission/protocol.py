@@ -39,8 +39,8 @@ from typing import Any
 
 from asr_autopilot.mission.items import (
     GLOBAL_FRAMES,
-    Frame,
     MAX_ITEMS,
+    Frame,
     MissionItem,
     MissionItemError,
     MissionType,
@@ -101,6 +101,9 @@ class MissionServer:
         self._received: list[MissionItem] = []
         self._last_s = 0.0
         self._retries_left = 0
+        self._done: tuple[Peer, int] | None = None
+        """(uploader, count) of the last upload put in force: a repeat of its last item
+        gets the ACK again."""
         self.counters = {"uploads": 0, "downloads": 0, "refused_items": 0, "timeouts": 0}
 
     # ------------------------------------------------------------------ input
@@ -173,6 +176,9 @@ class MissionServer:
     def _on_item(self, f: dict[str, Any], peer: Peer, now_s: float, as_int: bool) -> list[Outgoing]:
         ours = self._phase is Phase.UPLOAD and peer == self._peer
         if not ours or int(f.get("mission_type", MissionType.MISSION)) != MissionType.MISSION:
+            if self._phase is Phase.IDLE and self._done == (peer, int(f.get("seq", -1)) + 1):
+                # The last item again: our ACK was lost, the uploader is retrying it.
+                return [_ack(peer, Result.ACCEPTED)]
             return []  # a late or stray item: no transfer of this peer to put it in
         seq = int(f.get("seq", -1))
         expected = len(self._received)
@@ -226,6 +232,7 @@ class MissionServer:
         self.current = 0
         self.version += 1
         self.counters["uploads"] += 1
+        self._done = (peer, len(items))
         return [_ack(peer, Result.ACCEPTED)]
 
     def _request(self, seq: int) -> Outgoing:
@@ -331,6 +338,8 @@ class MissionServer:
             self._end()
 
     def _end(self) -> None:
+        if self._phase is not Phase.IDLE:
+            self._done = None  # a new transfer began since: repeats are stale
         self._phase = Phase.IDLE
         self._peer = None
         self._received = []

@@ -108,6 +108,8 @@ class _Leg:
     targets: list[tuple[int, float]]
     """(seq, arc length of its waypoint on the leg) of the waypoints still ahead."""
     stop_seq: int
+    s_m: float = 0.0
+    """The robot's progress along the leg: its nearest point, searched near the last."""
 
 
 @dataclass
@@ -180,6 +182,24 @@ class MissionRunner:
         point = self._hold.point if self._hold is not None else [north_m, east_m, heading_rad]
         return np.tile(np.array([*point, 0.0, 0.0]), (self.horizon, 1)), events
 
+    def reference_now(
+        self, t_s: float, north_m: float, east_m: float, heading_rad: float
+    ) -> tuple[FloatArray, float]:
+        """(reference state at ``t_s`` (5,), signed cross-track error from the leg, m).
+
+        Holding, the cross-track error is across the held heading (positive to starboard).
+        """
+        if self._leg is not None:
+            leg = self._leg
+            span = (leg.s_m - 1.0, leg.s_m + 1.0 + self.settings.lead_m)
+            _, cross = _nearest_near(leg.trajectory.path, (north_m, east_m), *span)
+            return leg.trajectory.at(t_s), cross
+        here = np.array([north_m, east_m, heading_rad])
+        point = self._hold.point if self._hold is not None else here
+        dn, de = north_m - float(point[0]), east_m - float(point[1])
+        cross = -math.sin(float(point[2])) * dn + math.cos(float(point[2])) * de
+        return np.array([*point, 0.0, 0.0]), cross
+
     def _begin(
         self, t_s: float, north_m: float, east_m: float, heading_rad: float, events: list[Event]
     ) -> None:
@@ -230,7 +250,13 @@ class MissionRunner:
             path = Path.polyline(points, self.corner_radius_m)
         except TrajectoryError:  # fillets that do not fit between close waypoints
             path = Path.polyline(points, 0.0)
-        targets = [(seq, path.nearest(*self._point(seq)).s_m) for seq in seqs]
+        targets = []
+        s_prev, prev = 0.0, points[0]
+        for seq in seqs:  # in order along the leg: a leg may cross or close on itself
+            point = self._point(seq)
+            s_prev, _ = _nearest_near(path, point, s_prev, s_prev + math.dist(prev, point) + 1.0)
+            prev = point
+            targets.append((seq, s_prev))
         self._leg = _Leg(
             ReferenceTrajectory(path, self.speed_m_s, start_time_s=t_s), targets, stop_seq
         )
@@ -270,16 +296,19 @@ class MissionRunner:
         leg = self._leg
         assert leg is not None
         traj = leg.trajectory
-        here = traj.path.nearest(north_m, east_m)
+        s_here, _ = _nearest_near(
+            traj.path, (north_m, east_m), leg.s_m - 1.0, leg.s_m + 1.0 + self.settings.lead_m
+        )
+        leg.s_m = s_here
         # The reference waits for a robot more than lead_m behind it.
         s_ref = self.speed_m_s * (t_s - traj.start_time_s)
-        if s_ref - here.s_m > self.settings.lead_m:
-            start = t_s - (here.s_m + self.settings.lead_m) / self.speed_m_s
+        if s_ref - s_here > self.settings.lead_m:
+            start = t_s - (s_here + self.settings.lead_m) / self.speed_m_s
             leg.trajectory = ReferenceTrajectory(traj.path, self.speed_m_s, start_time_s=start)
         while leg.targets:
             seq, s_wp = leg.targets[0]
             near = math.dist((north_m, east_m), self._point(seq)) <= self._radius(self.items[seq])
-            passed = seq != leg.stop_seq and here.s_m >= s_wp
+            passed = seq != leg.stop_seq and s_here >= s_wp
             if not (near or passed):
                 break
             leg.targets.pop(0)
@@ -342,6 +371,27 @@ class MissionRunner:
         if item.command == Command.NAV_WAYPOINT and math.isfinite(item.param1):
             return max(item.param1, 0.0)
         return 0.0
+
+
+#: Spacing of the points a local nearest-point search compares, m.
+_SEARCH_STEP_M = 0.01
+
+
+def _nearest_near(
+    path: Path, point: tuple[float, float], lo_m: float, hi_m: float
+) -> tuple[float, float]:
+    """(arc length, signed cross-track m) of the point of ``path`` nearest to ``point``
+    among arc lengths [lo_m, hi_m]: a local search, so a leg that closes on itself (the
+    last waypoint where the first leg began) or crosses itself is followed in order."""
+    lo = max(0.0, lo_m)
+    hi = min(path.length_m, max(hi_m, lo))
+    s = np.linspace(lo, hi, max(2, int((hi - lo) / _SEARCH_STEP_M) + 1))
+    rows = path.sample(s)
+    dn, de = point[0] - rows[:, 0], point[1] - rows[:, 1]
+    best = int(np.argmin(dn * dn + de * de))
+    heading = float(rows[best, 2])
+    cross = -math.sin(heading) * float(dn[best]) + math.cos(heading) * float(de[best])
+    return float(s[best]), cross
 
 
 def _reversal(points: list[tuple[float, float]]) -> int | None:

@@ -30,6 +30,7 @@ from asr_autopilot.supervisor import (
 
 # common.xml MAV_CMD numbers
 MAV_CMD_DO_SET_MODE = 176
+MAV_CMD_DO_SET_MISSION_CURRENT = 224
 MAV_CMD_MISSION_START = 300
 MAV_CMD_COMPONENT_ARM_DISARM = 400
 MAV_CMD_GET_HOME_POSITION = 410
@@ -50,6 +51,9 @@ class Vehicle(Protocol):
 
     def mission_available(self) -> bool:
         """A mission is loaded, so MISSION can be selected."""
+
+    def set_mission_current(self, seq: int) -> bool:
+        """Make item ``seq`` the current one; False if the mission has no such item."""
 
     def message(self, name: str) -> Message | None:
         """The current value of a telemetry message (None: not available yet)."""
@@ -81,6 +85,7 @@ class GcsProtocol:
             MAV_CMD_COMPONENT_ARM_DISARM: self._arm_disarm,
             MAV_CMD_DO_SET_MODE: self._do_set_mode,
             MAV_CMD_MISSION_START: self._mission_start,
+            MAV_CMD_DO_SET_MISSION_CURRENT: self._set_mission_current,
             MAV_CMD_REQUEST_MESSAGE: self._request_message,
             MAV_CMD_SET_MESSAGE_INTERVAL: self._set_message_interval,
             MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: lambda _p: self._send_message(
@@ -168,6 +173,14 @@ class GcsProtocol:
 
     def _mission_start(self, _p: dict[str, float]) -> tuple[int, list[Message]]:
         return self._select(Mode.MISSION)
+
+    def _set_mission_current(self, p: dict[str, float]) -> tuple[int, list[Message]]:
+        seq = p["p1"]
+        if math.isfinite(seq) and seq == int(seq) and self.vehicle.set_mission_current(int(seq)):
+            return int(MavResult.ACCEPTED), []
+        return int(MavResult.DENIED), [
+            telemetry.statustext(Severity.WARNING, f"Set mission current: no item {seq:g}")
+        ]
 
     def _set_mode_message(self, msg: Incoming) -> list[Message]:
         f = msg.fields

@@ -23,6 +23,7 @@ import logging
 import math
 import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -34,6 +35,7 @@ from asr_autopilot.node import telemetry, vehicle_io
 from asr_autopilot.node.control import Command, ControlChain
 from asr_autopilot.node.gcs import GcsProtocol
 from asr_autopilot.node.guidance import Guidance, Target
+from asr_autopilot.node.missions import Missions
 from asr_autopilot.node.navigation import Navigator
 from asr_autopilot.node.settings import AutopilotConfig
 from asr_autopilot.node.streams import Streams
@@ -74,6 +76,7 @@ class Node:
         vehicle: Link,
         gcs: Link,
         params: ParamStore,
+        mission_path: Path | None = None,
         clock: Callable[[], float] = time.monotonic,
     ) -> None:
         self.config = config
@@ -101,6 +104,9 @@ class Node:
         self.supervisor = Supervisor(params.settings("failsafe"))
         self.streams = Streams(config.telemetry, self.dt_s)
         links = config.links
+        self.missions = Missions(
+            mission_path, config.mission, links.gcs_system_id, links.gcs_component_id, self.dt_s
+        )
         self.protocol = GcsProtocol(
             self.supervisor,
             params,
@@ -120,6 +126,8 @@ class Node:
         self.command: Command = self.chain.neutral()
         self.decision: Decision | None = None
         self.target: Target | None = None
+        self._unreported: tuple[float, NavState] | None = None
+        """(t_s, estimate) of a control step whose telemetry is not sent yet."""
         self.battery: vehicle_io.BatterySample | None = None
         self.gcs_heard_s: float | None = None
         self.steps = 0
@@ -167,13 +175,20 @@ class Node:
             self.shutdown()
 
     def drain(self) -> None:
-        """Handle everything that arrived on both links."""
+        """Handle everything that arrived on both links.
+
+        The vehicle's answers (override, TIMESYNC echo) leave as one datagram as soon
+        as its messages are handled; the telemetry of a step run for a TIMESYNC is built
+        only after that (:meth:`_report`), while a lockstep SITL computes its next frame.
+        """
         with self.gcs.batch():
             msgs = self.vehicle.receive()
             if msgs:
                 with self.vehicle.batch():
                     for msg in msgs:
+                        self._report()
                         self._on_vehicle(msg)
+                self._report()
             for msg in self.gcs.receive():
                 self._on_gcs(msg)
 
@@ -182,6 +197,8 @@ class Node:
         for link in (self.vehicle, self.gcs):
             if link.poll(now_s):
                 log.info("%s link re-established (%s)", link.name, link.url)
+        for message in self.missions.poll(now_s):
+            self._send_gcs(message)
         if now_s >= self._next_heartbeat_s:
             self._next_heartbeat_s = now_s + 1.0 / self.config.links.heartbeat_hz
             self._send_gcs(self._heartbeat())
@@ -229,6 +246,7 @@ class Node:
         stamp = self._stamp(msg)
         if stamp is not None and math.isfinite(stamp):
             self._run_due(stamp, inclusive=False)
+            self._report()  # before this message changes what the telemetry shows
             self.vehicle_t_s = (
                 max(self.vehicle_t_s, stamp) if stamp > self.vehicle_t_s - 1.0 else stamp
             )
@@ -327,7 +345,7 @@ class Node:
         if k < self.next_k:
             return
         self.next_k = k + 1
-        self.step(k * T)
+        self._control(k * T)
 
     def health(self, t_s: float | None = None, nav: NavState | None = None) -> Health:
         """What the supervisor looks at, at vehicle time ``t_s`` (default: the latest)."""
@@ -348,14 +366,22 @@ class Node:
         )
 
     def step(self, t_s: float) -> None:
-        """One control step at vehicle time ``t_s``."""
+        """One control step at vehicle time ``t_s``: the thrusters, then the telemetry."""
+        self._control(t_s)
+        self._report()
+
+    def _control(self, t_s: float) -> None:
+        """The thrusters' part of the step at ``t_s``; its telemetry is left pending for
+        :meth:`_report`, which must run before anything else changes the node's state."""
         self.steps += 1
         self.nav.predict_to(t_s)
         nav = self.nav.nav_state()
         decision = self._decide(self.health(t_s, nav))
         self._start_modes(decision, t_s, nav)
         self.target = None
-        if decision.armed and decision.mode is not Mode.STANDBY:
+        if decision.armed and decision.mode is Mode.MISSION:
+            self.target = self._mission_target(t_s, nav)
+        elif decision.armed and decision.mode is not Mode.STANDBY:
             self.target = self.guidance.target(decision.mode, t_s, nav)
         if decision.control_allowed and self.target is not None:
             command = self.chain.step(nav, self.target.window)
@@ -364,7 +390,13 @@ class Node:
         self.command = command
         self.nav.set_wrench(command.tau_applied)
         self._send_override(command)
-        self._telemetry(t_s, nav)
+        self._unreported = (t_s, nav)
+
+    def _report(self) -> None:
+        """The telemetry of the last control step, unless it was sent already."""
+        pending, self._unreported = self._unreported, None
+        if pending is not None:
+            self._telemetry(*pending)
 
     def _decide(self, health: Health) -> Decision:
         decision = self.supervisor.update(health)
@@ -382,7 +414,23 @@ class Node:
                 self.guidance.start_hold(nav)
             elif decision.mode is Mode.TRACK:
                 self.guidance.start_track(t_s)
+            elif decision.mode is Mode.MISSION:
+                self.missions.start()
         self._controlling = now
+
+    def _mission_target(self, t_s: float, nav: NavState) -> Target | None:
+        home = self.nav.home
+        if home is None:
+            return None
+        g = self.guidance.guidance
+        return self.missions.target(
+            t_s,
+            nav,
+            (home.lat_deg, home.lon_deg),
+            g.cruise_speed_m_s,
+            g.corner_radius_m,
+            self.guidance.horizon,
+        )
 
     def _stall_step(self, now_s: float) -> None:
         """No vehicle time: step the supervisor on the wall clock, thrusters neutral."""
@@ -412,6 +460,10 @@ class Node:
             if int(msg.fields.get("type", -1)) == telemetry.MAV_TYPE_GCS:
                 self.gcs_heard_s = self.clock()
             return
+        if msg.type.startswith("MISSION_"):
+            for message in self.missions.handle(msg, self.clock()):
+                self._send_gcs(message)
+            return
         for message in self.protocol.handle(msg):
             self._send_gcs(message)
 
@@ -423,8 +475,12 @@ class Node:
         self._send_gcs(telemetry.statustext(severity, text))
 
     def mission_available(self) -> bool:
-        """No mission protocol yet: MISSION cannot be selected."""
-        return False
+        """A mission with something to fly is in force: MISSION can be selected."""
+        return self.missions.available()
+
+    def set_mission_current(self, seq: int) -> bool:
+        """MAV_CMD_DO_SET_MISSION_CURRENT; a running MISSION goes on from ``seq``."""
+        return self.missions.set_current(seq)
 
     def _heartbeat(self) -> Message:
         base, custom = self.supervisor.heartbeat_modes()
@@ -474,6 +530,8 @@ class Node:
         return telemetry.servo_output_raw(t_s, self.chain.channels, self.command.pulses_us)
 
     def _telemetry(self, t_s: float, nav: NavState) -> None:
+        for event in self.missions.telemetry(t_s):
+            self._send_gcs(event)
         for name in self.streams.due(t_s):
             message = self._build(name, t_s, nav)
             if message is not None:

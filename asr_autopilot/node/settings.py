@@ -24,6 +24,7 @@ from asr_autopilot.config import (
 )
 from asr_autopilot.errors import ConfigError
 from asr_autopilot.estimation import DepthFilterSettings, EkfSettings
+from asr_autopilot.mission.runner import MissionSettings
 from asr_autopilot.mpc import MpcSettings
 from asr_autopilot.scenarios import SCENARIO_NAMES
 from asr_autopilot.schema import from_table, param, to_table
@@ -206,6 +207,7 @@ class AutopilotConfig:
     ekf: EkfSettings = field(default_factory=EkfSettings)
     depth: DepthFilterSettings = field(default_factory=DepthFilterSettings)
     failsafe: FailsafeSettings = field(default_factory=FailsafeSettings)
+    mission: MissionSettings = field(default_factory=MissionSettings)
     source: str = ""
 
 
@@ -218,6 +220,7 @@ _TABLES: dict[str, type] = {
     "ekf": EkfSettings,
     "depth": DepthFilterSettings,
     "failsafe": FailsafeSettings,
+    "mission": MissionSettings,
 }
 
 

@@ -1,0 +1,217 @@
+"""The node's missions: the protocol on the GCS link, the store, and MISSION mode.
+
+:class:`Missions` joins the pure parts (:mod:`asr_autopilot.mission`): it answers the
+mission messages of the GCS link (on wall-clock time: transfers are about the link),
+stores every accepted mission before it is put in force, starts MISSION from the
+current item and turns the runner's events into MAVLink: MISSION_ITEM_REACHED,
+MISSION_CURRENT (on change and at 1 Hz of vehicle time) and a STATUSTEXT when the
+mission ends.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from asr_autopilot.angles import wrap_pi
+from asr_autopilot.estimation import NavState
+from asr_autopilot.mavlink_io import Incoming
+from asr_autopilot.mission.protocol import MissionServer, Outgoing, Peer
+from asr_autopilot.mission.runner import EventKind, MissionRunner, MissionSettings, ned_of
+from asr_autopilot.mission.store import MissionStore
+from asr_autopilot.node import telemetry
+from asr_autopilot.node.guidance import Target, TargetReport, crabbed
+from asr_autopilot.node.telemetry import Message
+from asr_autopilot.supervisor import Severity
+
+log = logging.getLogger(__name__)
+
+FloatArray = npt.NDArray[np.float64]
+
+#: MISSION_CURRENT period, s of vehicle time.
+CURRENT_PERIOD_S = 1.0
+
+
+@dataclass(frozen=True)
+class MissionReference:
+    """What MISSION mode follows this step."""
+
+    window: FloatArray
+    now: FloatArray
+    cross_track_m: float
+
+
+class Missions:
+    """The mission in force, its transfers and its flight."""
+
+    def __init__(
+        self,
+        store_path: Path | None,
+        settings: MissionSettings,
+        system_id: int,
+        component_id: int,
+        dt_s: float,
+    ) -> None:
+        self.store = MissionStore(store_path)
+        items = self.store.load()
+        if self.store.load_warning:
+            log.warning("%s", self.store.load_warning)
+        self.server = MissionServer(items, self.store.save)
+        self.settings = settings
+        self.system_id = system_id
+        self.component_id = component_id
+        self.dt_s = dt_s
+        self.runner: MissionRunner | None = None
+        self._version = self.server.version
+        self._next_current_s = 0.0
+        self.pending: list[Message] = []
+        """Messages produced on vehicle time (events), sent with the step's telemetry."""
+
+    # ---------------------------------------------------------------- link
+    def handle(self, msg: Incoming, now_s: float) -> list[Message]:
+        """Answer a mission message from the GCS link (anything else: nothing)."""
+        fields = msg.fields
+        if not self._for_us(fields):
+            return []
+        out = self.server.handle(msg.type, fields, Peer(msg.src_system, msg.src_component), now_s)
+        return self._encode(out) + self._changed()
+
+    def poll(self, now_s: float) -> list[Message]:
+        """Retries and timeouts of a transfer in progress (wall clock)."""
+        return self._encode(self.server.poll(now_s))
+
+    def set_current(self, seq: int) -> bool:
+        """MAV_CMD_DO_SET_MISSION_CURRENT: False if there is no such item."""
+        if not self.server.set_current(seq):
+            return False
+        self.pending += self._changed()
+        if self.runner is not None:
+            self.runner = None  # MISSION restarts from the new current item next step
+        return True
+
+    def available(self) -> bool:
+        """A mission with at least one item to fly is in force."""
+        return len(self.server.items) > (1 if self._home_item() else 0)
+
+    # -------------------------------------------------------------- flying
+    def start(self) -> None:
+        """MISSION (re)starts from the current item at the next step."""
+        self.runner = None
+
+    def reference(
+        self,
+        t_s: float,
+        nav: NavState,
+        home: tuple[float, float],
+        cruise_speed_m_s: float,
+        corner_radius_m: float,
+        horizon: int,
+    ) -> MissionReference | None:
+        """MISSION's reference this step (None: no mission in force)."""
+        if not self.server.items:
+            return None
+        if self.runner is None:
+            log.info(
+                "mission: flying from item %d of %d", self.server.current, len(self.server.items)
+            )
+            self.runner = MissionRunner(
+                items=list(self.server.items),
+                to_ned=ned_of(*home),
+                settings=self.settings,
+                cruise_speed_m_s=cruise_speed_m_s,
+                corner_radius_m=corner_radius_m,
+                dt_s=self.dt_s,
+                horizon=horizon,
+                current=self.server.current,
+            )
+        runner = self.runner
+        window, events = runner.step(t_s, nav.north_m, nav.east_m, nav.yaw_rad)
+        for event in events:
+            log.info("mission: %s %d at %.2f s", event.kind.value, event.seq, t_s)
+            if event.kind is EventKind.REACHED:
+                self.pending.append(("mission_item_reached", {"seq": event.seq}))
+            elif event.kind is EventKind.CURRENT:
+                self.server.set_current(event.seq)
+            elif event.kind is EventKind.ENDED:
+                self.pending.append(telemetry.statustext(Severity.INFO, "Mission complete"))
+        self.pending += self._changed()
+        now, cross = runner.reference_now(t_s, nav.north_m, nav.east_m, nav.yaw_rad)
+        return MissionReference(window, now, cross)
+
+    def target(
+        self,
+        t_s: float,
+        nav: NavState,
+        home: tuple[float, float],
+        cruise_speed_m_s: float,
+        corner_radius_m: float,
+        horizon: int,
+    ) -> Target | None:
+        """MISSION's :class:`Target` this step, crabbed like TRACK's (None: no mission)."""
+        ref = self.reference(t_s, nav, home, cruise_speed_m_s, corner_radius_m, horizon)
+        if ref is None:
+            return None
+        drift = nav.drift_m_s()
+        now = crabbed(ref.now[None, :], drift)[0]
+        dn, de = float(now[0]) - nav.north_m, float(now[1]) - nav.east_m
+        report = TargetReport(
+            now=now,
+            cross_track_m=ref.cross_track_m,
+            distance_m=math.hypot(dn, de),
+            bearing_rad=wrap_pi(math.atan2(de, dn)),
+        )
+        return Target(crabbed(ref.window, drift), lambda: report)
+
+    def telemetry(self, t_s: float) -> list[Message]:
+        """Event messages of this step, and MISSION_CURRENT once a second."""
+        out, self.pending = self.pending, []
+        if t_s >= self._next_current_s:
+            self._next_current_s = t_s + CURRENT_PERIOD_S
+            out.append(self._current_message())
+        return out
+
+    # ------------------------------------------------------------- helpers
+    def _changed(self) -> list[Message]:
+        """MISSION_CURRENT when the mission or its current item changed."""
+        if self.server.version == self._version:
+            return []
+        self._version = self.server.version
+        if self.runner is not None and self.runner.items != self.server.items:
+            self.runner = None  # a new mission: MISSION flies it from its start
+        return [self._current_message()]
+
+    def _current_message(self) -> Message:
+        return ("mission_current", {"seq": self.server.current, "total": len(self.server.items)})
+
+    def _home_item(self) -> bool:
+        probe = MissionRunner(
+            items=self.server.items,
+            to_ned=ned_of(0.0, 0.0),
+            settings=self.settings,
+            cruise_speed_m_s=1.0,
+            corner_radius_m=0.0,
+            dt_s=self.dt_s,
+            horizon=1,
+        )
+        return probe.skips_home_item()
+
+    def _for_us(self, fields: dict[str, Any]) -> bool:
+        system = fields.get("target_system", 0)
+        component = fields.get("target_component", 0)
+        return system in (0, self.system_id) and component in (0, self.component_id)
+
+    def _encode(self, out: list[Outgoing]) -> list[Message]:
+        """The protocol's answers as the node sends them (STATUSTEXT cut to one message)."""
+        encoded: list[Message] = []
+        for name, f in out:
+            if name == "statustext":
+                encoded.append(telemetry.statustext(int(f["severity"]), str(f["text"])))
+            else:
+                encoded.append((name, f))
+        return encoded
