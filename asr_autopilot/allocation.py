@@ -98,6 +98,7 @@ class Allocator:
         self.L = effectiveness_matrix(self.thrusters)
         self.upper_n = np.array([t.max_forward_n for t in self.thrusters])
         self.lower_n = -np.array([t.max_reverse_n for t in self.thrusters])
+        self._pinv_cache: dict[bytes, FloatArray | None] = {}
         if np.linalg.matrix_rank(self.L) < 2:
             raise DimensionError("thruster geometry cannot produce both surge force and yaw moment")
 
@@ -134,17 +135,11 @@ class Allocator:
         for _ in range(len(self.thrusters)):
             residual = np.zeros(2)
             residual[list(axes)] = (tau - self.L @ thrust)[list(axes)]
-            L_free = self.L[:, free]
-            # fewer than two free jets cannot hold one axis while moving the other (and
-            # numpy < 2.3 refuses the rank of an empty matrix)
-            if (
-                np.all(np.abs(residual) < 1e-12)
-                or np.count_nonzero(free) < 2
-                or np.linalg.matrix_rank(L_free) < 2
-            ):
+            pinv = self._free_pinv(free)
+            if np.all(np.abs(residual) < 1e-12) or pinv is None:
                 break
             step = np.zeros(len(self.thrusters))
-            step[free] = np.linalg.pinv(L_free) @ residual
+            step[free] = pinv @ residual
             scale = self._max_scale(thrust, step)
             thrust = thrust + min(1.0, scale) * step
             if scale >= 1.0:
@@ -154,6 +149,20 @@ class Allocator:
                 | ((thrust <= self.lower_n + 1e-9) & (step < 0.0))
             )
         return thrust
+
+    def _free_pinv(self, free: npt.NDArray[np.bool_]) -> FloatArray | None:
+        """pinv of the free jets' columns of L, None when they cannot hold one axis while
+        moving the other (fewer than two, or rank < 2). Cached per set of free jets: the
+        two SVDs are most of an allocation's cost, and there are at most 2^n sets."""
+        key = free.tobytes()
+        if key not in self._pinv_cache:
+            L_free = self.L[:, free]
+            # (numpy < 2.3 refuses the rank of an empty matrix: count first)
+            ok = np.count_nonzero(free) >= 2 and np.linalg.matrix_rank(L_free) >= 2
+            self._pinv_cache[key] = (
+                np.asarray(np.linalg.pinv(L_free), dtype=np.float64) if ok else None
+            )
+        return self._pinv_cache[key]
 
     def _max_scale(self, thrust: FloatArray, step: FloatArray) -> float:
         """Largest s >= 0 with lower <= thrust + s step <= upper."""
