@@ -244,6 +244,22 @@ class MpcResult:
         return self.active_input_bound or self.active_soft_limit
 
 
+@dataclass(frozen=True)
+class _Along:
+    """Eq. 10 along one set of operating points: x(k+1..k+Np) = Phi x(k) + d + Theta dU."""
+
+    theta: FloatArray
+    """(Np*nx, Nc*2)"""
+    phi: FloatArray
+    """(Np, nx, nx): A_j ... A_0."""
+    drift: FloatArray
+    """(Np, nx): the response to tau(k-1) held and the affine terms, from x(k) = 0."""
+    heading_rad: float
+    """Heading of the first operating point (the frame the models were built in)."""
+    tau_prev: FloatArray
+    """tau(k-1) the drift holds."""
+
+
 class IncrementalMpc:
     """The MPC of eqs. 10-13, set up once and updated every step.
 
@@ -436,6 +452,7 @@ class IncrementalMpc:
         self._last_y = np.zeros(self.n_con)
         self._plan_states: FloatArray | None = None  # (Np, nx) of the last solved plan
         self._plan_taus = np.zeros((self.np_, N_INPUT))
+        self._prepared: _Along | None = None
 
     # --------------------------------------------------------------- one step
     def prediction(
@@ -493,59 +510,87 @@ class IncrementalMpc:
         theta_full = blocks.ravel().take(self._theta_gather)
         return x_free, theta_full
 
-    def _operating_points(
-        self, state: FloatArray, tau_prev: FloatArray
-    ) -> tuple[FloatArray, FloatArray]:
-        """Where each horizon step is linearised: the last plan shifted by one step.
+    def prepare(self) -> None:
+        """Do now what the next step needs that does not depend on its state.
 
-        Point j is x(k+j), tau(k+j): the state now for j = 0, then the last plan's
-        prediction of x(k+j) and its wrench then (the last move held). Without a plan
-        (or with ``linearisation = "state"``) every step uses the state now.
+        With ``linearisation = "plan"`` every horizon step of the next step is linearised
+        along this step's plan, and Theta, the state-transition products and the free
+        drift follow from those models alone: call this while waiting for the next
+        sample (the autopilot does, after the command has gone out) and the next
+        :meth:`step` only multiplies them with its state. Without it, :meth:`step` does
+        it itself; the result is the same.
         """
-        plan = self._plan_states
-        if self.settings.linearisation != "plan" or plan is None:
-            return np.tile(state, (self.np_, 1)), np.tile(tau_prev, (self.np_, 1))
-        points = plan.copy()
-        points[0] = state
-        # The plan's headings in the frame of this step's (the reference may have moved
-        # by whole turns between steps): shift them by the turns between the plan's x(k)
-        # and the state now, so the affine terms stay consistent.
-        turns = round((float(state[2]) - float(plan[0, 2])) / (2.0 * math.pi))
-        points[1:, 2] += 2.0 * math.pi * turns
+        if self._prepared is None and self._along_plan():
+            self._prepared = self._models_along(*self._plan_points(), self.tau_prev)
+
+    def _along_plan(self) -> bool:
+        return self.settings.linearisation == "plan" and self._plan_states is not None
+
+    def _plan_points(self) -> tuple[FloatArray, FloatArray]:
+        """The last plan shifted by one step: x(k+j) and tau(k+j), j = 0..Np-1, of the
+        next step (the last move held)."""
+        assert self._plan_states is not None
         taus = np.empty((self.np_, N_INPUT))
         taus[:-1] = self._plan_taus[1:]
         taus[-1] = self._plan_taus[-1]
-        return points, taus
+        return self._plan_states, taus
 
-    def _prediction_per_step(
-        self, state: FloatArray, tau_prev: FloatArray
-    ) -> tuple[FloatArray, FloatArray]:
-        """Eq. 10 with a model per step: x(j+1) = A_j x(j) + B_j tau(j) + c_j.
+    def _models_along(self, points: FloatArray, taus: FloatArray, tau_prev: FloatArray) -> _Along:
+        """Eq. 10 with a model per step, x(j+1) = A_j x(j) + B_j tau(j) + c_j, linearised
+        at ``points``/``taus``, as x(k+1..k+Np) = Phi x(k) + d + Theta dU.
 
-        tau(k+j) = tau(k-1) + sum_{m <= min(j, Nc-1)} dtau(k+m), so the free response
-        runs the models with tau(k-1) held and the sensitivity to the moves follows
+        tau(k+j) = tau(k-1) + sum_{m <= min(j, Nc-1)} dtau(k+m): the drift d runs the
+        models with tau(k-1) held, and the sensitivity to the moves follows
         S(j+1) = A_j S(j) + B_j [1 for moves m <= j].
         """
         nx, np_, n_du = self.nx, self.np_, self.n_du
-        points, taus = self._operating_points(state, tau_prev)
         A, B, c = linearise_along(self.model, self.sway, points, taus, self.settings.dt_s)
-        # One recursion carries both: columns 0..n_du-1 are S(j), the last is x(j), so
-        # each step is one product and one addition of what enters at step j (B_j on
-        # the moves made by then, B_j tau(k-1) + c_j on the state).
-        enters = np.zeros((np_, nx, n_du + 1))
+        # One recursion carries [S(j) | Phi(j) | d(j)]: one product and one addition of
+        # what enters at step j a step.
+        width = n_du + nx + 1
+        enters = np.zeros((np_, nx, width))
         moves = enters[:, :, :n_du].reshape(np_, nx, self.nc, N_INPUT)
         moves += B[:, :, None, :] * self._move_mask[:, None, :, None]
-        enters[:, :, n_du] = np.einsum("jab,b->ja", B, tau_prev) + c
-        out = np.empty((np_, nx, n_du + 1))
-        run = np.zeros((nx, n_du + 1))
-        run[:, n_du] = state
+        enters[:, :, width - 1] = np.einsum("jab,b->ja", B, tau_prev) + c
+        out = np.empty((np_, nx, width))
+        run = np.zeros((nx, width))
+        run[:, n_du : n_du + nx] = np.eye(nx)
         for j in range(np_):
             np.matmul(A[j], run, out=out[j])
             out[j] += enters[j]
             run = out[j]
-        x_free = out[:, :, n_du].copy()
-        theta = out[:, :, :n_du].reshape(np_ * nx, n_du)
-        return x_free, theta
+        return _Along(
+            theta=out[:, :, :n_du].reshape(np_ * nx, n_du),
+            phi=out[:, :, n_du : n_du + nx],
+            drift=out[:, :, width - 1],
+            heading_rad=float(points[0, StateIndex.HEADING]),
+            tau_prev=tau_prev.copy(),
+        )
+
+    def _prediction_per_step(
+        self, state: FloatArray, tau_prev: FloatArray
+    ) -> tuple[FloatArray, FloatArray]:
+        """Free response and Theta from one model per horizon step (see :meth:`prepare`).
+
+        Along the last plan when there is one (its x(k) as the first point: the
+        prediction is first-order exact about the plan the state is close to), else
+        about the state now at every step.
+        """
+        along, self._prepared = self._prepared, None
+        if along is None or not np.array_equal(along.tau_prev, tau_prev):
+            if self._along_plan():
+                along = self._models_along(*self._plan_points(), tau_prev)
+            else:
+                tiles = np.tile(state, (self.np_, 1)), np.tile(tau_prev, (self.np_, 1))
+                along = self._models_along(*tiles, tau_prev)
+        # The plan's headings may differ from this step's frame (aligned with the
+        # reference) by whole turns: run the models in the plan's frame, then shift back.
+        turns = 2.0 * math.pi * round((float(state[2]) - along.heading_rad) / (2.0 * math.pi))
+        x0 = state.copy()
+        x0[StateIndex.HEADING] -= turns
+        x_free = along.phi @ x0 + along.drift
+        x_free[:, StateIndex.HEADING] += turns
+        return x_free, along.theta
 
     def step(
         self,
@@ -651,6 +696,7 @@ class IncrementalMpc:
         slack = float(max(z[n_du], 0.0))
         predicted = x_free + (theta_full @ du).reshape(self.np_, self.nx)
         self._plan_states = predicted
+        self._prepared = None
         moves_made = np.minimum(np.arange(self.np_), self.nc - 1)
         self._plan_taus = tau0 + np.cumsum(plan, axis=0)[moves_made]
         self._plan = plan
@@ -706,6 +752,7 @@ class IncrementalMpc:
             status = SolveStatus.FALLBACK_NEUTRAL
         self._z_warm = np.zeros(self.n_var)
         self._plan_states = None
+        self._prepared = None
         self.tau_prev = tau
         return MpcResult(
             tau=tau,

@@ -136,6 +136,14 @@ def test_kill_9_of_the_autopilot_leaves_the_thrusters_neutral_within_the_timeout
         )
         os.kill(stack.autopilot.pid, signal.SIGKILL)
         stack.autopilot.wait(timeout=10)
+        # The vehicle time of the last step the autopilot reported: its last override
+        # went out at that time or up to one telemetry period (0.1 s) later.
+        reported_s = max(
+            float(m.fields["time_boot_ms"]) / 1e3
+            for kind in ("ATTITUDE", "LOCAL_POSITION_NED")
+            for m in stack.gcs.heard.of(kind)
+            if m.src_system == 1
+        )
         stack.wait_sitl(timeout_s=120.0)  # lockstep gives up after 2 s, then real time
     t = read_truth(stack.truth)
     pwm = np.column_stack([t[k] for k in t if k.startswith("pwm_")])
@@ -144,10 +152,12 @@ def test_kill_9_of_the_autopilot_leaves_the_thrusters_neutral_within_the_timeout
     assert len(moving) > 0
     last_moving = moving[-1]
     assert np.all(pwm[last_moving + 1 :] == NEUTRAL_US)  # neutral to the end
-    # The pulses last changed when the last override arrived; neutral within the timeout.
+    # The last override came no earlier than the last pulse change, nor than the last
+    # step reported (saturated jets can hold one pulse for a while): neutral within the
+    # override timeout of it, give or take the telemetry period the report is late by.
     changes = np.nonzero(np.any(np.diff(pwm[: last_moving + 1], axis=0) != 0, axis=1))[0]
-    last_override_t = ts[changes[-1] + 1]
-    assert ts[last_moving + 1] - last_override_t <= OVERRIDE_TIMEOUT_S + 0.06
+    last_override_t = max(ts[changes[-1] + 1], reported_s)
+    assert ts[last_moving + 1] - last_override_t <= OVERRIDE_TIMEOUT_S + 0.06 + 0.1
     assert ts[-1] > ts[last_moving + 1]  # and it stayed so for the rest of the run
 
 

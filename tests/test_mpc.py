@@ -544,3 +544,17 @@ def test_with_sway_the_speed_rows_every_nc_steps_keep_every_predicted_step_near_
         assert np.all(np.abs(pred[rows, 4]) <= 0.4 + slack), pred[rows, 4]
         assert np.all(pred[:, 3] <= 0.35 + slack + 5e-3), pred[:, 3]
         assert np.all(np.abs(pred[:, 4]) <= 0.4 + slack + 5e-3), pred[:, 4]
+
+
+def test_preparing_the_next_step_ahead_changes_nothing_but_when_the_work_is_done() -> None:
+    ahead, inline = (IncrementalMpc(MODEL, LONG_PLAN, sway=SwayModel()) for _ in range(2))
+    x = np.array([0.0, 0.0, 0.3, 0.2, 0.1])
+    for k in range(30):
+        ref = line_reference(0.05 * k, 50, east_m=1.0)
+        a = ahead.step(x, ref, sway_m_s=0.02)
+        b = inline.step(x, ref, sway_m_s=0.02)
+        np.testing.assert_array_equal(a.tau, b.tau)
+        np.testing.assert_allclose(a.predicted_states, b.predicted_states, atol=1e-12)
+        ahead.prepare()  # what the autopilot does after sending the command
+        x = rk4_step(MODEL, x, a.tau, 0.05)
+        x[2] += 2.0 * np.pi if k == 10 else 0.0  # a heading a whole turn away

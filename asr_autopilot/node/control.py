@@ -74,6 +74,11 @@ class ControlChain:
         self.mpc = IncrementalMpc(self.vehicle.model, mpc, adaptive, self.sway)
         self.mpc.reset(tau_prev if self._active else None)
 
+    def prepare(self) -> None:
+        """The state-free part of the next MPC step, done now (:meth:`IncrementalMpc.prepare`)."""
+        if self._active:
+            self.mpc.prepare()
+
     def neutral(self) -> Command:
         """Every jet at neutral; the MPC restarts from rest next time."""
         if self._active:

@@ -189,6 +189,9 @@ class Node:
                         self._report()
                         self._on_vehicle(msg)
                 self._report()
+                # The next step's linearisation along this step's plan, while the SITL
+                # (or the board) works towards the next sample.
+                self.chain.prepare()
             for msg in self.gcs.receive():
                 self._on_gcs(msg)
 
