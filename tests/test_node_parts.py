@@ -28,6 +28,7 @@ from asr_autopilot.node.settings import (
     VehicleIoSettings,
     load_autopilot,
 )
+from asr_autopilot.node.stream_requests import StreamRequests
 from asr_autopilot.node.streams import Streams
 from asr_autopilot.scenarios import make_scenario
 from asr_autopilot.supervisor import Mode
@@ -326,3 +327,24 @@ def test_the_mpc_table_of_the_autopilot_file_is_checked_like_the_preset(tmp_path
     ok = load_autopilot(_autopilot_file(tmp_path, "prediction_horizon = 20"))
     assert ok.controller.mpc.prediction_horizon == 20
     assert ok.controller.mpc.linearisation == "state"  # the preset's, no longer replaced
+
+
+# ------------------------------------------------------------- stream requests
+def test_streams_missing_or_off_their_rate_are_asked_for_again() -> None:
+    req = StreamRequests({"ATTITUDE": 25.0, "SCALED_IMU": 50.0, "SYS_STATUS": 0.0}, period_s=2.0)
+    # nothing heard yet: ask for all that are wanted at all
+    assert req.due(0.0) == [("ATTITUDE", 25.0), ("SCALED_IMU", 50.0)]
+    assert req.due(1.0) == []  # not again within the period
+    t = 0.0
+    while t < 10.0:  # the board sends both at 50 Hz whatever we asked
+        t = round(t + 0.02, 6)
+        req.heard("ATTITUDE", t)
+        req.heard("SCALED_IMU", t)
+        if t in (3.0, 5.0, 7.0, 9.0):
+            due = req.due(t)
+            # ATTITUDE at twice its rate is asked for again, every other period;
+            # SCALED_IMU at its rate never
+            assert due == ([("ATTITUDE", 25.0)] if t in (5.0, 9.0) else []), (t, due)
+    assert req.rate_hz("ATTITUDE", 10.0) == pytest.approx(50.0, rel=0.02)
+    # a stream that stops is asked for again after a period
+    assert req.due(12.5) == [("ATTITUDE", 25.0), ("SCALED_IMU", 50.0)]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import select
 import socket
 import time
 
@@ -14,6 +15,16 @@ def _pair() -> tuple[socket.socket, socket.socket]:
     near = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     near.bind((LOCALHOST, 0))
     return near, far
+
+
+def _ready(sock: socket.socket) -> list[bytes]:
+    """What has arrived on a non-blocking socket."""
+    out = []
+    while True:
+        try:
+            out.append(sock.recv(65535))
+        except BlockingIOError:
+            return out
 
 
 def _drain(sock: socket.socket, quiet_s: float = 0.3) -> list[bytes]:
@@ -30,9 +41,16 @@ def _drain(sock: socket.socket, quiet_s: float = 0.3) -> list[bytes]:
 def test_it_relays_both_ways_and_drops_the_share_it_is_told_to() -> None:
     near, far = _pair()
     with UdpProxy(far.getsockname()[1], Faults(drop=0.3), seed=3) as proxy:
+        got: list[bytes] = []
+        far.setblocking(False)
         for i in range(400):
             near.sendto(b"x%03d" % i, (LOCALHOST, proxy.port))
-        got = _drain(far)
+            c = proxy.counters[True]
+            deadline = time.monotonic() + 5.0
+            while c.passed + c.dropped < i + 1 and time.monotonic() < deadline:
+                select.select([far], [], [], 0.001)  # wait for the relay to take it
+                got += _ready(far)
+        got += _drain(far)
         c = proxy.counters[True]
         assert len(got) == c.passed and c.passed + c.dropped == 400
         assert 80 < c.dropped < 160  # 30 % of 400, give or take
@@ -63,6 +81,9 @@ def test_duplicates_delays_reorders_corrupts_and_cuts() -> None:
         proxy.faults = Faults()
         proxy.cut(0.5)
         near.sendto(b"during the cut", (LOCALHOST, proxy.port))
-        assert _drain(far, 0.2) == [] and proxy.counters[True].cut == 1
+        deadline = time.monotonic() + 5.0
+        while proxy.counters[True].cut == 0 and time.monotonic() < deadline:
+            select.select([far], [], [], 0.001)  # wait for the relay to take it
+        assert proxy.counters[True].cut == 1 and _drain(far, 0.2) == []
     near.close()
     far.close()

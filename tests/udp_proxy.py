@@ -76,6 +76,9 @@ class UdpProxy:
         self._near_sock.bind((LOCALHOST, 0))
         self._far_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self._far_sock.bind((LOCALHOST, 0))
+        for sock in (self._near_sock, self._far_sock):
+            # Room for bursts: a datagram the kernel drops here is a fault not injected.
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)
         self.port: int = self._near_sock.getsockname()[1]
         self._near: tuple[str, int] | None = None
         self._cut_until_s = 0.0

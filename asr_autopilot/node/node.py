@@ -38,6 +38,7 @@ from asr_autopilot.node.guidance import Guidance, Target
 from asr_autopilot.node.missions import Missions
 from asr_autopilot.node.navigation import Navigator
 from asr_autopilot.node.settings import AutopilotConfig
+from asr_autopilot.node.stream_requests import StreamRequests
 from asr_autopilot.node.streams import Streams
 from asr_autopilot.node.telemetry import Message
 from asr_autopilot.params import ParamStore
@@ -137,8 +138,17 @@ class Node:
         self._next_stall_s = -math.inf
         self._stalled = False
         self._timesync_s = -math.inf
-        self._seen: dict[str, float] = {}
-        self._requested: dict[str, float] = {}
+        io = config.vehicle_io
+        self.stream_requests = StreamRequests(
+            {
+                "SCALED_IMU": io.imu_hz,
+                "ATTITUDE": io.attitude_hz,
+                "GPS_RAW_INT": io.position_hz,
+                io.pressure_message.upper(): io.pressure_hz,
+                "SYS_STATUS": io.battery_hz,
+            },
+            config.links.stream_request_period_s,
+        )
         self._cpu = (time.process_time(), clock())
         self._load_permille = 0
         self._builders: dict[str, Callable[[float, NavState], Message | None]] = {
@@ -242,7 +252,7 @@ class Node:
             self.ignored_vehicle += 1
             return
         self._stalled = False
-        self._seen[msg.type] = self.clock()
+        self.stream_requests.heard(msg.type, self.clock())
         if msg.type == "TIMESYNC":
             self._on_timesync(msg)
             return
@@ -300,24 +310,10 @@ class Node:
         self._status(int(msg.fields.get("severity", Severity.INFO)), text)
 
     def _request_streams(self, now_s: float) -> None:
-        """Ask the board for every stream not seen lately (SET_MESSAGE_INTERVAL)."""
+        """Ask the board for every stream missing or off its rate (SET_MESSAGE_INTERVAL)."""
         if not self.vehicle.up:
             return
-        io = self.config.vehicle_io
-        period = self.config.links.stream_request_period_s
-        wanted = {
-            "SCALED_IMU": io.imu_hz,
-            "ATTITUDE": io.attitude_hz,
-            "GPS_RAW_INT": io.position_hz,
-            self.pressure_type: io.pressure_hz,
-            "SYS_STATUS": io.battery_hz,
-        }
-        for name, hz in wanted.items():
-            fresh = now_s - self._seen.get(name, -math.inf) < period
-            asked = now_s - self._requested.get(name, -math.inf) < period
-            if fresh or asked:
-                continue
-            self._requested[name] = now_s
+        for name, hz in self.stream_requests.due(now_s):
             self.vehicle.send(
                 "command_long",
                 target_system=self.target_system,
