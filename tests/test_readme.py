@@ -18,7 +18,7 @@ def test_readme_starts_with_the_two_fresh_machine_commands() -> None:
     lines = (ROOT / "README.md").read_text().splitlines()
     assert lines.index("```sh") < 6, "the commands must be at the top of the README"
     main_job, tests = readme_commands()[:2]
-    assert "pip install" in main_job and main_job.rstrip().endswith("asr-sim rectangle")
+    assert "pip install" in main_job and main_job.rstrip().endswith("asr-demo")
     assert "pip install" in tests and "pytest" in tests
 
 

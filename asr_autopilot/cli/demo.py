@@ -1,0 +1,286 @@
+"""``asr-demo [SCENARIO]``: the whole system in one command, on this machine.
+
+For the scenario's mission it runs asr-sitl (lockstep, a truth file) and asr-autopilot
+as real processes talking MAVLink over UDP on 127.0.0.1, uploads the mission through
+the mission protocol, selects MISSION, arms, and waits for "Mission complete"; once
+with the fixed Q and once with the adaptive Q of eqs. 15-17. Then it writes into the
+output folder the truth files, the autopilot's Rerun recordings (when asr-autopilot
+can write them), the paper-style figures (:mod:`asr_autopilot.figures`) and the metrics
+table, which it also prints. Processes it started are always stopped, also on Ctrl-C
+or a failure.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+
+from asr_autopilot.errors import AsrError
+from asr_autopilot.figures import Track, metrics, render, track_of
+from asr_autopilot.geodesy import ned_to_geodetic
+from asr_autopilot.groundstation import GroundStation
+from asr_autopilot.mission.client import MissionClient, MissionProtocolError
+from asr_autopilot.mission.items import Command, Frame, MissionItem
+from asr_autopilot.trajectory import Path as RefPath
+from sitl.truth import read_truth
+
+#: Wall-clock limits, s.
+START_TIMEOUT_S = 30.0
+ARM_TIMEOUT_S = 60.0
+RUN_TIMEOUT_S = 120.0
+CORNER_RADIUS_M = 0.5  # config/asr.toml [guidance]
+ACCEPTANCE_M = 0.3
+
+
+@dataclass(frozen=True)
+class DemoScenario:
+    """A waypoint mission in metres about home (north, east, hold s)."""
+
+    name: str
+    waypoints: tuple[tuple[float, float, float], ...]
+    description: str
+
+
+SCENARIOS = {
+    s.name: s
+    for s in (
+        DemoScenario(
+            "line-y3", ((0.0, 3.0, 0.0), (12.0, 3.0, 0.0)), "the paper's line y = 3 (fig. 5)"
+        ),
+        DemoScenario(
+            "line-yx", ((0.5, 0.5, 0.0), (9.0, 9.0, 0.0)), "the paper's line y = x (fig. 6)"
+        ),
+        DemoScenario(
+            "broken-line",
+            ((0.0, 3.0, 0.0), (6.0, 3.0, 0.0), (6.0, -3.0, 0.0)),
+            "the paper's broken line (fig. 7)",
+        ),
+        DemoScenario(
+            "rectangle",
+            (
+                (2.0, 2.0, 0.0),
+                (-2.0, 2.0, 0.0),
+                (-2.0, -2.0, 0.0),
+                (2.0, -2.0, 0.0),
+                (2.0, 2.0, 0.0),
+            ),
+            "the paper's Gazebo rectangle (fig. 8)",
+        ),
+        DemoScenario(
+            "waypoints",
+            ((2.0, 0.0, 3.0), (2.0, 2.5, 0.0), (0.0, 2.5, 0.0), (0.0, 0.0, 2.0)),
+            "a waypoint mission with holds, back to the start",
+        ),
+    )
+}
+
+
+def _free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _say(text: str) -> None:
+    print(f"asr-demo: {text}", file=sys.stderr, flush=True)
+
+
+@contextmanager
+def _processes(*cmds: list[str], log_dir: Path) -> Iterator[list[subprocess.Popen[bytes]]]:
+    """Start ``cmds`` (stderr to log files); always stop them on the way out."""
+    procs: list[subprocess.Popen[bytes]] = []
+    logs = []
+    try:
+        for i, cmd in enumerate(cmds):
+            log = (log_dir / f"{Path(cmd[2] if cmd[1] == '-m' else cmd[0]).name}-{i}.log").open(
+                "wb"
+            )
+            logs.append(log)
+            procs.append(subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=log))
+        yield procs
+    finally:
+        for proc in reversed(procs):
+            if proc.poll() is None:
+                proc.terminate()
+        for proc in procs:
+            try:
+                proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait(timeout=10)
+        for log in logs:
+            log.close()
+
+
+def _mission(scenario: DemoScenario, home: tuple[float, float]) -> list[MissionItem]:
+    items = []
+    for seq, (north, east, hold) in enumerate(scenario.waypoints):
+        lat, lon = ned_to_geodetic(north, east, *home)
+        items.append(
+            MissionItem(
+                seq=seq,
+                frame=Frame.GLOBAL_RELATIVE_ALT_INT,
+                command=Command.NAV_WAYPOINT,
+                param1=hold,
+                param2=ACCEPTANCE_M,
+                x=int(lat * 1e7),
+                y=int(lon * 1e7),
+                z=-0.5,
+            )
+        )
+    return items
+
+
+def _reference(scenario: DemoScenario) -> RefPath:
+    points = [(0.0, 0.0)] + [(n, e) for n, e, _ in scenario.waypoints]
+    return RefPath.polyline(points, CORNER_RADIUS_M)
+
+
+def fly(scenario: DemoScenario, out: Path, adaptive: bool, seed: int) -> Path:
+    """One run of the scenario's mission; the truth file it leaves."""
+    label = "adaptive" if adaptive else "fixed"
+    sitl_port, gcs_port = _free_port(), _free_port()
+    truth = out / f"truth-{label}.npz"
+    sitl = [
+        sys.executable,
+        "-m",
+        "sitl.cli",
+        "--listen",
+        f"udpin:127.0.0.1:{sitl_port}",
+        "--lockstep",
+        "--truth",
+        str(truth),
+        "--seed",
+        str(seed),
+        "--profile",
+        "pool",
+    ]
+    autopilot = [
+        sys.executable,
+        "-m",
+        "asr_autopilot.cli.autopilot",
+        "--vehicle",
+        f"udpout:127.0.0.1:{sitl_port}",
+        "--gcs",
+        f"udpout:127.0.0.1:{gcs_port}",
+        "--params",
+        str(out / f"params-{label}.json"),
+        "--mission",
+        str(out / f"mission-{label}.json"),
+    ]
+    gcs = GroundStation(f"udpin:127.0.0.1:{gcs_port}")
+    try:
+        with _processes(sitl, autopilot, log_dir=out) as procs:
+
+            def alive() -> bool:
+                if any(p.poll() is not None for p in procs):
+                    raise AsrError(f"a process stopped early; see the logs in {out}")
+                return True
+
+            gcs.until(
+                lambda: alive() and gcs.heartbeat_state() is not None,
+                START_TIMEOUT_S,
+                what="the autopilot's heartbeat",
+            )
+            gcs.param_set("ADPT_ENABLE", 1.0 if adaptive else 0.0)
+            home_msg = gcs.wait_for("HOME_POSITION", START_TIMEOUT_S, since=0)
+            home = (home_msg.fields["latitude"] * 1e-7, home_msg.fields["longitude"] * 1e-7)
+            MissionClient(gcs.link, system_id=255, target_system=1).upload(_mission(scenario, home))
+            _say(f"{label} Q: mission of {len(scenario.waypoints)} waypoints uploaded; arming")
+            gcs.until(
+                lambda: alive() and gcs.set_mode("mission", 5.0) == 0,
+                ARM_TIMEOUT_S,
+                what="MISSION accepted",
+            )
+            gcs.until(lambda: alive() and gcs.arm(5.0) == 0, ARM_TIMEOUT_S, what="arming accepted")
+            total = len(scenario.waypoints)
+            shown = [-1]
+
+            def done() -> bool:
+                alive()
+                current = gcs.heard.of("MISSION_CURRENT")
+                if current and int(current[-1].fields["seq"]) != shown[0]:
+                    shown[0] = int(current[-1].fields["seq"])
+                    _say(f"{label} Q: waypoint {shown[0] + 1} of {total}")
+                return "Mission complete" in gcs.heard.texts()
+
+            gcs.until(done, RUN_TIMEOUT_S, what="the end of the mission")
+            _say(f"{label} Q: mission complete")
+    finally:
+        gcs.close()
+    return truth
+
+
+def _table(rows: list[tuple[str, dict[str, float | None]]]) -> str:
+    def fmt(v: float | None, unit: str) -> str:
+        return "-" if v is None or not math.isfinite(v) else f"{v:.3f} {unit}"
+
+    lines = [
+        f"{'run':<12}{'converged at':>14}{'RMS after':>14}{'max after':>14}{'RMS whole run':>16}"
+    ]
+    for label, m in rows:
+        lines.append(
+            f"{label:<12}{fmt(m['converged_at_s'], 's'):>14}{fmt(m['rms_after_m'], 'm'):>14}"
+            f"{fmt(m['max_after_m'], 'm'):>14}{fmt(m['rms_m'], 'm'):>16}"
+        )
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``asr-demo``."""
+    p = argparse.ArgumentParser(
+        prog="asr-demo",
+        description="Fly a scenario's waypoint mission in SITL with asr-autopilot (fixed and "
+        "adaptive Q), then write figures and the metrics table. Scenarios: "
+        + "; ".join(f"{s.name}: {s.description}" for s in SCENARIOS.values()),
+    )
+    p.add_argument("scenario", nargs="?", default="rectangle", choices=sorted(SCENARIOS))
+    p.add_argument(
+        "--out", type=Path, default=Path("demo-out"), help="output folder (default demo-out)"
+    )
+    p.add_argument("--seed", type=int, default=1, help="sensor noise seed (default 1)")
+    p.add_argument("--fixed-only", action="store_true", help="one run, fixed Q (faster)")
+    args = p.parse_args(argv)
+    scenario = SCENARIOS[args.scenario]
+    out: Path = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    started = time.monotonic()
+    try:
+        truths = {"fixed": fly(scenario, out, adaptive=False, seed=args.seed)}
+        if not args.fixed_only:
+            truths["adaptive"] = fly(scenario, out, adaptive=True, seed=args.seed)
+    except KeyboardInterrupt:
+        _say("interrupted: processes stopped")
+        return 130
+    except (AsrError, MissionProtocolError, TimeoutError, OSError) as err:
+        _say(f"failed: {err}")
+        return 1
+    path = _reference(scenario)
+    tracks: dict[str, Track] = {
+        k: track_of(read_truth(v), path, f"{k} Q") for k, v in truths.items()
+    }
+    figures = render(
+        out / "figures", path, tracks["fixed"], tracks.get("adaptive"), title=scenario.name
+    )
+    table = _table([(f"{k} Q", metrics(t)) for k, t in tracks.items()])
+    (out / "metrics.txt").write_text(table + "\n", encoding="utf-8")
+    print(f"{scenario.name}: {scenario.description}; cross-track error of the true track")
+    print(table)
+    print(f"figures: {', '.join(str(f) for f in figures)}")
+    rrds = sorted(out.glob("*.rrd"))
+    if rrds:
+        print(f"recording: rerun {rrds[0]}")
+    _say(f"done in {time.monotonic() - started:.0f} s; everything is in {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
