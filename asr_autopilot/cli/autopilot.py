@@ -9,16 +9,22 @@ import signal
 import sys
 from pathlib import Path
 from types import FrameType
+from typing import TYPE_CHECKING
 
 from asr_autopilot.config import config_dir
 from asr_autopilot.errors import AsrError
 from asr_autopilot.links import Link, LinkOpenError
 from asr_autopilot.node.node import Node
 from asr_autopilot.node.parameters import make_store
-from asr_autopilot.node.settings import load_autopilot
+from asr_autopilot.node.settings import AutopilotConfig, load_autopilot
+
+if TYPE_CHECKING:
+    from asr_autopilot.node.recording import Recording
 
 DEFAULT_GCS = "udpout:127.0.0.1:14550"
 """Where QGroundControl listens by default."""
+RERUN_DEFAULT = "default"
+"""``--rerun-connect`` given without a URL: Rerun's default viewer address."""
 
 
 def default_params_path() -> Path:
@@ -74,6 +80,22 @@ def _parser() -> argparse.ArgumentParser:
         f"(default {default_mission_path()})",
     )
     p.add_argument(
+        "--rrd",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="save a Rerun recording of every control step to FILE (.rrd)",
+    )
+    p.add_argument(
+        "--rerun-connect",
+        nargs="?",
+        const=RERUN_DEFAULT,
+        default=None,
+        metavar="URL",
+        help="stream a Rerun recording to a viewer (default rerun+http://127.0.0.1:9876/proxy, "
+        "where `rerun` listens)",
+    )
+    p.add_argument(
         "--log-level",
         default="info",
         choices=("debug", "info", "warning", "error"),
@@ -126,7 +148,14 @@ def main(argv: list[str] | None = None) -> int:
 
     signal.signal(signal.SIGINT, request_stop)
     signal.signal(signal.SIGTERM, request_stop)
-    node = Node(config, vehicle, gcs, params, mission_path)
+    try:
+        recording = _recording(args, config)
+    except Exception as err:  # rerun's sinks raise their own types
+        vehicle.close()
+        gcs.close()
+        print(f"asr-autopilot: cannot open the Rerun recording: {err}", file=sys.stderr)
+        return 2
+    node = Node(config, vehicle, gcs, params, mission_path, recording=recording)
     log.info(
         "vehicle %s, gcs %s, controller %s, parameters %s, mission %s",
         args.vehicle,
@@ -138,6 +167,20 @@ def main(argv: list[str] | None = None) -> int:
     node.run(lambda: stop["requested"])
     log.info("stopped: thrusters neutral")
     return 0
+
+
+def _recording(args: argparse.Namespace, config: AutopilotConfig) -> Recording | None:
+    """The Rerun recording the flags ask for; None (rerun never imported) without them."""
+    if args.rrd is None and args.rerun_connect is None:
+        return None
+    from asr_autopilot.node.recording import DEFAULT_CONNECT_URL, Recording  # noqa: PLC0415
+
+    url = args.rerun_connect
+    if url == RERUN_DEFAULT:
+        url = DEFAULT_CONNECT_URL
+    if args.rrd is not None:
+        args.rrd.parent.mkdir(parents=True, exist_ok=True)
+    return Recording(config.controller.vehicle, rrd=args.rrd, connect_url=url)
 
 
 if __name__ == "__main__":

@@ -24,11 +24,11 @@ import math
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from asr_autopilot.estimation import NavState
+from asr_autopilot.estimation import EkfIndex, NavState
 from asr_autopilot.links import Link, wait_any
 from asr_autopilot.mavlink_io import Incoming
 from asr_autopilot.node import telemetry, vehicle_io
@@ -43,6 +43,9 @@ from asr_autopilot.node.streams import Streams
 from asr_autopilot.node.telemetry import Message
 from asr_autopilot.params import ParamStore
 from asr_autopilot.supervisor import Decision, Health, Mode, Severity, Supervisor
+
+if TYPE_CHECKING:  # only the telemetry layer imports rerun, and only when recording
+    from asr_autopilot.node.recording import Recording
 
 log = logging.getLogger("asr_autopilot")
 
@@ -79,8 +82,11 @@ class Node:
         params: ParamStore,
         mission_path: Path | None = None,
         clock: Callable[[], float] = time.monotonic,
+        recording: Recording | None = None,
     ) -> None:
         self.config = config
+        self.recording = recording
+        """Rerun log of every step (``--rrd`` / ``--rerun-connect``), or None."""
         self.vehicle = vehicle
         self.gcs = gcs
         self.params = params
@@ -237,6 +243,8 @@ class Node:
         self.gcs.send(name, **fields)
         self.vehicle.close()
         self.gcs.close()
+        if self.recording is not None:
+            self.recording.close()
 
     # ========================================================== vehicle link
     def vehicle_alive(self, now_s: float | None = None) -> bool:
@@ -469,6 +477,8 @@ class Node:
     def _send_gcs(self, message: Message) -> None:
         name, fields = message
         self.gcs.send(name, **fields)
+        if self.recording is not None and name == "statustext":
+            self.recording.text(fields["severity"], fields["text"])
 
     def _status(self, severity: int, text: str) -> None:
         self._send_gcs(telemetry.statustext(severity, text))
@@ -535,6 +545,18 @@ class Node:
             message = self._build(name, t_s, nav)
             if message is not None:
                 self._send_gcs(message)
+        if self.recording is not None:
+            self._record(t_s, nav)
+
+    def _record(self, t_s: float, nav: NavState) -> None:
+        """The step at ``t_s`` into the Rerun recording (its override has gone out)."""
+        assert self.recording is not None
+        north, east = int(EkfIndex.NORTH), int(EkfIndex.EAST)
+        cov = self.nav.ekf.covariance[np.ix_([north, east], [north, east])]
+        self.recording.step(t_s, nav, cov, self.command, self.target, self.decision)
+        server = self.missions.server
+        if server.items:
+            self.recording.mission(server.version, server.items, self.nav.home)
 
     def _sys_status(self, t_s: float, nav: NavState) -> Message:
         cpu, wall = time.process_time(), self.clock()
