@@ -61,6 +61,8 @@ def test_the_demo_flies_a_mission_and_writes_figures_and_metrics(tmp_path: Path)
     for name in ("path.png", "errors.png", "thrust.png"):
         _not_blank(out / "figures" / name)
     assert (out / "metrics.txt").read_text(encoding="utf-8").startswith("run")
+    assert (out / "run-fixed.rrd").stat().st_size > 10_000
+    assert f"rerun {out / 'run-fixed.rrd'}" in stdout  # how to open the recording
     assert _children_of(out) == []
 
 

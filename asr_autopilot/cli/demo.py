@@ -4,8 +4,8 @@ For the scenario's mission it runs asr-sitl (lockstep, a truth file) and asr-aut
 as real processes talking MAVLink over UDP on 127.0.0.1, uploads the mission through
 the mission protocol, selects MISSION, arms, and waits for "Mission complete"; once
 with the fixed Q and once with the adaptive Q of eqs. 15-17. Then it writes into the
-output folder the truth files, the autopilot's Rerun recordings (when asr-autopilot
-can write them), the paper-style figures (:mod:`asr_autopilot.figures`) and the metrics
+output folder the truth files, the autopilot's Rerun recordings (``run-fixed.rrd``,
+``run-adaptive.rrd``), the paper-style figures (:mod:`asr_autopilot.figures`) and the metrics
 table, which it also prints. Processes it started are always stopped, also on Ctrl-C
 or a failure.
 """
@@ -171,6 +171,8 @@ def fly(scenario: DemoScenario, out: Path, adaptive: bool, seed: int) -> Path:
         f"udpout:127.0.0.1:{sitl_port}",
         "--gcs",
         f"udpout:127.0.0.1:{gcs_port}",
+        "--rrd",
+        str(out / f"run-{label}.rrd"),
         "--params",
         str(out / f"params-{label}.json"),
         "--mission",
@@ -275,9 +277,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{scenario.name}: {scenario.description}; cross-track error of the true track")
     print(table)
     print(f"figures: {', '.join(str(f) for f in figures)}")
-    rrds = sorted(out.glob("*.rrd"))
-    if rrds:
-        print(f"recording: rerun {rrds[0]}")
+    for label in truths:
+        print(f"recording ({label} Q): open it with `rerun {out / f'run-{label}.rrd'}`")
     _say(f"done in {time.monotonic() - started:.0f} s; everything is in {out}")
     return 0
 

@@ -1,0 +1,144 @@
+#!/usr/bin/env python3
+"""What the Rerun log costs the control step: the same steps with and without a Recording.
+
+    python tools/bench_recording.py [--steps N] [--rounds R] [--path NAME] [--json]
+
+One step is the node's work for a TRACK step, from the node's own parts built as
+:class:`~asr_autopilot.node.node.Node` builds them (config/autopilot.toml): the
+reference window (Guidance), the MPC -> allocation -> PWM chain (ControlChain), the
+reference point behind NAV_CONTROLLER_OUTPUT (the path search), the next step's
+linearisation (``prepare``) and, in the recorded runs, ``Recording.step`` to an .rrd in
+a temporary directory. The loop is closed on the MPC's own model (the next estimate is
+the first predicted state), so both runs fly the same states. Links, EKF and telemetry
+encoding are left out: they are the same with or without the log, so leaving them out
+makes the ratio an upper bound of the node's.
+
+Runs alternate (without, with, without, ...) in one process, R rounds of N steps; the
+first 20 steps of each run are a warm-up and not counted. Prints the per-step median
+and mean of each and the ratio with/without (the target: at most 1.2).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from asr_autopilot.config import config_dir
+from asr_autopilot.estimation import NavState
+from asr_autopilot.node.control import ControlChain
+from asr_autopilot.node.guidance import Guidance
+from asr_autopilot.node.parameters import make_store
+from asr_autopilot.node.recording import Recording
+from asr_autopilot.node.settings import AutopilotConfig, load_autopilot
+from asr_autopilot.supervisor import Mode
+
+WARMUP = 20
+COV_NE_M2 = np.diag([0.04, 0.09])  # a plausible EKF position covariance, m^2
+
+
+def _nav(x: np.ndarray) -> NavState:
+    fields = {f: 0.0 for f in NavState.__dataclass_fields__ if f != "converged"}
+    fields.update(
+        north_m=float(x[0]),
+        east_m=float(x[1]),
+        yaw_rad=float(x[2]),
+        surge_m_s=float(x[3]),
+        yaw_rate_rad_s=float(x[4]),
+        north_sigma_m=0.2,
+        east_sigma_m=0.3,
+        position_sigma_m=0.3,
+    )
+    return NavState(converged=True, **fields)
+
+
+def run(config: AutopilotConfig, path: str, steps: int, rrd: Path | None) -> list[float]:
+    """Per-step wall times (s) of ``steps`` TRACK steps, logged to ``rrd`` if given."""
+    with tempfile.TemporaryDirectory() as tmp:
+        params = make_store(config, Path(tmp) / "params.json")
+    c = config.controller
+    chain = ControlChain(
+        c.vehicle,
+        params.settings("mpc"),
+        params.settings("adaptive"),
+        params.settings("ekf").sway_model(),
+    )
+    mpc = params.settings("mpc")
+    track = params.settings("track")
+    track = type(track)(**{**track.__dict__, "path": path})
+    guidance = Guidance(params.settings("guidance"), track, mpc.dt_s, mpc.prediction_horizon)
+    guidance.start_track(0.0)
+    recording = None if rrd is None else Recording(c.vehicle, rrd=rrd)
+    x = np.zeros(5)
+    times: list[float] = []
+    for k in range(steps):
+        t_s = k * mpc.dt_s
+        start = time.perf_counter()
+        nav = _nav(x)
+        target = guidance.target(Mode.TRACK, t_s, nav)
+        assert target is not None
+        command = chain.step(nav, target.window)
+        _ = target.cross_track_m  # NAV_CONTROLLER_OUTPUT's, computed after the override
+        if recording is not None:
+            recording.step(t_s, nav, COV_NE_M2, command, target, None)
+        chain.prepare()
+        times.append(time.perf_counter() - start)
+        assert command.mpc is not None
+        x = command.mpc.predicted_states[0]
+    if recording is not None:
+        recording.close()
+    return times[WARMUP:]
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point: print (or ``--json``) the per-step times and the ratio."""
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--steps", type=int, default=600, help="steps per run (default 600)")
+    p.add_argument("--rounds", type=int, default=3, help="runs of each kind (default 3)")
+    p.add_argument("--path", default="line-y3", help="TRACK path (default line-y3)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    args = p.parse_args(argv)
+    config = load_autopilot(config_dir() / "autopilot.toml")
+    without: list[float] = []
+    with_log: list[float] = []
+    rrd_bytes = 0
+    with tempfile.TemporaryDirectory() as tmp:
+        for r in range(args.rounds):
+            without += run(config, args.path, args.steps, None)
+            rrd = Path(tmp) / f"bench{r}.rrd"
+            with_log += run(config, args.path, args.steps, rrd)
+            rrd_bytes = rrd.stat().st_size
+    out = {
+        "steps_counted": len(without),
+        "without_median_us": 1e6 * statistics.median(without),
+        "with_median_us": 1e6 * statistics.median(with_log),
+        "without_mean_us": 1e6 * statistics.fmean(without),
+        "with_mean_us": 1e6 * statistics.fmean(with_log),
+        "rrd_bytes_per_run": rrd_bytes,
+    }
+    out["ratio_median"] = out["with_median_us"] / out["without_median_us"]
+    out["ratio_mean"] = out["with_mean_us"] / out["without_mean_us"]
+    if args.json:
+        print(json.dumps(out))
+    else:
+        print(f"{out['steps_counted']} steps of each, {args.path}")
+        print(
+            f"without Recording: median {out['without_median_us']:.0f} us, "
+            f"mean {out['without_mean_us']:.0f} us per step"
+        )
+        print(
+            f"with Recording:    median {out['with_median_us']:.0f} us, "
+            f"mean {out['with_mean_us']:.0f} us per step ({rrd_bytes} B .rrd per run)"
+        )
+        print(f"ratio with/without: median {out['ratio_median']:.3f}, mean {out['ratio_mean']:.3f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
