@@ -90,6 +90,16 @@ def test_a_lockstep_run_is_recorded_with_its_plan_errors_and_actuators(tmp_path:
     assert np.allclose(ellipse[0], ellipse[-1]), "a closed ellipse"
     assert 0.0 < np.max(np.linalg.norm(ellipse - centre, axis=1)) < 10.0
 
+    # the SITL's true position beside the estimate (plan x = east, y = -north)
+    truth = np.array([row[0] for row in data["/plan/truth"]["Points2D:positions"]])
+    assert len(truth) > 20 and np.all(np.isfinite(truth))
+    assert np.linalg.norm(truth[-1] - centre) < 0.3  # the estimate is near the truth
+    # the EKF's innovations: heading (rad) and position (m) small once converged
+    heading = np.array(data["/ekf/innovation/heading"]["Scalars:scalars"])[-50:]
+    assert np.all(np.abs(heading) < 0.5)
+    position = np.array(data["/ekf/innovation/position"]["Scalars:scalars"])[-20:]
+    assert position.shape[1] == 2 and np.all(np.abs(position) < 0.5)
+
     texts = [t for row in data["/events"]["TextLog:text"] for t in row]
     assert any("Armed" in t for t in texts), f"want 'Armed' in the text log, got {texts}"
     assert any("mode TRACK, armed" in t for t in texts), texts

@@ -105,6 +105,8 @@ class Navigator:
         self._home_fixes: list[tuple[float, float, float]] = []  # (t_s, lat_deg, lon_deg)
         self._gated_fixes = 0
         self._gated_turns = 0  # consecutive gated heading or gyro samples
+        self.innovations: dict[str, FloatArray] = {}
+        """The latest innovation z - h(x) of each kind of measurement (for the log)."""
         self.t_s: float | None = None
         """Vehicle time of the estimate (None before the first sample)."""
         self._depth_t_s: float | None = None
@@ -164,8 +166,8 @@ class Navigator:
         heading = None
         if self.io.heading_source == "mag":
             yaw = heading_from_mag(s.mag_x_gauss, s.mag_y_gauss)
-            heading = yaw if self._gated(self.ekf.update_heading(yaw)) else None
-        if self._gated(gyro) or heading is not None:
+            heading = yaw if self._gated(self.ekf.update_heading(yaw), "heading") else None
+        if self._gated(gyro, "gyro") or heading is not None:
             self._count_gated_turn(heading, s.gyro_z_rad_s)
 
     def add_attitude(self, s: AttitudeSample) -> None:
@@ -174,11 +176,14 @@ class Navigator:
             return
         self.last_sensor_t_s = max(self.last_sensor_t_s, s.t_s)
         self.last_attitude = s
-        if self.io.heading_source == "attitude" and self._gated(self.ekf.update_heading(s.yaw_rad)):
+        if self.io.heading_source == "attitude" and self._gated(
+            self.ekf.update_heading(s.yaw_rad), "heading"
+        ):
             self._count_gated_turn(s.yaw_rad, None)
 
-    def _gated(self, result: UpdateResult) -> bool:
+    def _gated(self, result: UpdateResult, kind: str) -> bool:
         """Whether the gate rejected ``result``; an accepted sample ends a gated run."""
+        self.innovations[kind] = result.innovation
         if result.reason == REJECTED_GATE:
             return True
         if result.accepted:
@@ -224,6 +229,7 @@ class Navigator:
         )
         sigma = s.h_acc_m if math.isfinite(s.h_acc_m) and s.h_acc_m > 0.0 else None
         result = self.ekf.update_position(north_m, east_m, sigma)
+        self.innovations["position"] = result.innovation
         if result.reason != REJECTED_GATE:
             self._gated_fixes = 0
             return

@@ -29,6 +29,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from asr_autopilot.estimation import EkfIndex, NavState
+from asr_autopilot.geodesy import geodetic_to_ned
 from asr_autopilot.links import Link, wait_any
 from asr_autopilot.mavlink_io import Incoming
 from asr_autopilot.node import telemetry, vehicle_io
@@ -174,6 +175,8 @@ class Node:
             "SYS_STATUS": self._on_battery,
             "STATUSTEXT": self._on_board_text,
         }
+        if recording is not None:  # the SITL's truth, only to log it beside the estimate
+            self._vehicle_handlers["SIM_STATE"] = self._on_sim_state
 
     # =============================================================== the loop
     def run(self, should_stop: Callable[[], bool]) -> None:
@@ -548,12 +551,26 @@ class Node:
         if self.recording is not None:
             self._record(t_s, nav)
 
+    def _on_sim_state(self, msg: Incoming) -> None:
+        """SIM_STATE (a SITL's true pose): into the recording, about our home."""
+        home = self.nav.home
+        if self.recording is None or home is None:
+            return
+        # lat_int / lon_int (1e-7 deg): the float lat of SIM_STATE is float32, ~1 m steps.
+        f = msg.fields
+        lat = vehicle_io.number(f.get("lat_int")) * 1e-7
+        lon = vehicle_io.number(f.get("lon_int")) * 1e-7
+        if math.isfinite(lat) and math.isfinite(lon) and (lat, lon) != (0.0, 0.0):
+            north, east = geodetic_to_ned(lat, lon, home.lat_deg, home.lon_deg)
+            self.recording.truth(north, east)
+
     def _record(self, t_s: float, nav: NavState) -> None:
         """The step at ``t_s`` into the Rerun recording (its override has gone out)."""
         assert self.recording is not None
         north, east = int(EkfIndex.NORTH), int(EkfIndex.EAST)
         cov = self.nav.ekf.covariance[np.ix_([north, east], [north, east])]
         self.recording.step(t_s, nav, cov, self.command, self.target, self.decision)
+        self.recording.innovations(self.nav.innovations)
         server = self.missions.server
         if server.items:
             self.recording.mission(server.version, server.items, self.nav.home)

@@ -31,7 +31,7 @@ The solver status code is the index of :class:`~asr_autopilot.mpc.SolveStatus`:
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -237,6 +237,15 @@ class Recording:
         self._pending_steps += 1
         if self._pending_steps >= SCALAR_BATCH:
             self._send_scalars()
+
+    def innovations(self, innovations: Mapping[str, FloatArray]) -> None:
+        """The EKF's latest innovation of each measurement kind (ekf/innovation/<kind>)."""
+        for kind, value in innovations.items():
+            self._scalar(f"ekf/innovation/{kind}", np.asarray(value, dtype=np.float64))
+
+    def truth(self, north_m: float, east_m: float) -> None:
+        """The true position the SITL reports (SIM_STATE), at the current step's time."""
+        self.stream.log("plan/truth", rr.Points2D(plan_xy([north_m], [east_m])))
 
     def mission(self, version: int, items: Sequence[MissionItem], home: Home | None) -> None:
         """Log the waypoints of the mission in force when it is new (needs home)."""
