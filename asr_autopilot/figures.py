@@ -27,7 +27,7 @@ from asr_autopilot.angles import wrap_pi
 from asr_autopilot.errors import AsrError
 from asr_autopilot.scenarios import SCENARIO_NAMES, make_scenario
 from asr_autopilot.trajectory import Path as RefPath
-from sitl.truth import read_truth
+from asr_autopilot.truth_file import read_truth
 
 FloatArray = npt.NDArray[np.float64]
 

@@ -16,6 +16,10 @@ from typing import TextIO
 import numpy as np
 import numpy.typing as npt
 
+from asr_autopilot.truth_file import read_truth
+
+__all__ = ["TruthWriter", "read_truth"]
+
 
 class TruthWriter:
     """Append-only truth log with named columns and units."""
@@ -70,21 +74,3 @@ class TruthWriter:
             np.savez(self._tmp, **arrays)  # type: ignore[arg-type]
             self._tmp.replace(self.path)
             self._rows = []
-
-
-def read_truth(path: str | Path) -> dict[str, npt.NDArray[np.float64]]:
-    """Columns of a truth file (.csv or .npz) by name; the units are in the names."""
-    path = Path(path)
-    if path.suffix.lower() == ".npz":
-        with np.load(path) as data:
-            return {k: np.asarray(data[k], dtype=np.float64) for k in data.files if k != "units"}
-    text = path.read_text(encoding="ascii")
-    lines = text.splitlines()
-    if text and not text.endswith("\n"):
-        lines = lines[:-1]  # a reader may race the writer: only complete lines count
-    header = next(line for line in lines if not line.startswith("#"))
-    names = header.split(",")
-    rows = [ln.split(",") for ln in lines[lines.index(header) + 1 :]]
-    values = [[float(v) for v in r] for r in rows if len(r) == len(names)]
-    table = np.array(values, dtype=np.float64).reshape(-1, len(names))
-    return {name: table[:, i] for i, name in enumerate(names)}

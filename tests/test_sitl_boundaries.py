@@ -16,6 +16,7 @@ ALLOWED = {
     "asr_autopilot.allocation",
     "asr_autopilot.mavlink_io",
     "asr_autopilot.angles",
+    "asr_autopilot.truth_file",  # the truth file format: I/O, shared with its readers
 }
 
 

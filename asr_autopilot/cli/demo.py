@@ -1,5 +1,7 @@
 """``asr-demo [SCENARIO]``: the whole system in one command, on this machine.
 
+It starts the SITL as a process and reads its truth files; it never imports the SITL.
+
 For the scenario's mission it runs asr-sitl (lockstep, a truth file) and asr-autopilot
 as real processes talking MAVLink over UDP on 127.0.0.1, uploads the mission through
 the mission protocol, selects MISSION, arms, and waits for "Mission complete"; once
@@ -30,7 +32,7 @@ from asr_autopilot.groundstation import GroundStation
 from asr_autopilot.mission.client import MissionClient, MissionProtocolError
 from asr_autopilot.mission.items import Command, Frame, MissionItem
 from asr_autopilot.trajectory import Path as RefPath
-from sitl.truth import read_truth
+from asr_autopilot.truth_file import read_truth
 
 #: Wall-clock limits, s.
 START_TIMEOUT_S = 30.0

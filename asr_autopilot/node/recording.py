@@ -59,11 +59,14 @@ DEFAULT_CONNECT_URL = "rerun+http://127.0.0.1:9876/proxy"
 """Rerun's default gRPC address (a viewer started with ``rerun``)."""
 SIGMAS = 2.0
 """Size of the drawn position ellipse, in standard deviations."""
-PLAN_EVERY = 5
-"""The plan view (paths, estimate, ellipse) is logged every this many steps (4 Hz at
-T = 0.05 s): enough to watch, and one strip costs as much as a step's scalars."""
-SCALAR_BATCH = 20
-"""Steps of scalars sent together as columns (one call per entity, not one per step)."""
+PLAN_EVERY = 10
+"""The plan view (paths, estimate, ellipse) is logged every this many steps (2 Hz at
+T = 0.05 s): enough to watch, and one strip costs as much as a step's scalars. In
+tools/bench_recording.py (with/without, median of a step) every 5 steps with 20-step
+scalar batches gave 1.28; every 10 with 50-step batches 0.93-1.05."""
+SCALAR_BATCH = 50
+"""Steps of scalars sent together as columns (one call per entity, not one per step);
+a live viewer sees them 2.5 s late."""
 
 _STATUS_CODES = {status: code for code, status in enumerate(SolveStatus)}
 _ELLIPSE_POINTS = 33  # closed polygon: 32 segments
