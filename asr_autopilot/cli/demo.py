@@ -96,15 +96,16 @@ def _say(text: str) -> None:
 
 
 @contextmanager
-def _processes(*cmds: list[str], log_dir: Path) -> Iterator[list[subprocess.Popen[bytes]]]:
+def _processes(
+    *cmds: list[str], log_dir: Path, label: str
+) -> Iterator[list[subprocess.Popen[bytes]]]:
     """Start ``cmds`` (stderr to log files); always stop them on the way out."""
     procs: list[subprocess.Popen[bytes]] = []
     logs = []
     try:
-        for i, cmd in enumerate(cmds):
-            log = (log_dir / f"{Path(cmd[2] if cmd[1] == '-m' else cmd[0]).name}-{i}.log").open(
-                "wb"
-            )
+        for cmd in cmds:
+            name = cmd[2] if cmd[1] == "-m" else Path(cmd[0]).name  # sitl.cli, ...
+            log = (log_dir / f"{name}-{label}.log").open("wb")
             logs.append(log)
             procs.append(subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=log))
         yield procs
@@ -182,7 +183,7 @@ def fly(scenario: DemoScenario, out: Path, adaptive: bool, seed: int) -> Path:
     ]
     gcs = GroundStation(f"udpin:127.0.0.1:{gcs_port}")
     try:
-        with _processes(sitl, autopilot, log_dir=out) as procs:
+        with _processes(sitl, autopilot, log_dir=out, label=label) as procs:
 
             def alive() -> bool:
                 if any(p.poll() is not None for p in procs):
