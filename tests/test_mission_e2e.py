@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 from autopilot_harness import Stack, running_stack
 from sitl_harness import free_udp_port
+from test_recording import _columns as rrd_columns
 from udp_proxy import Faults
 
 from asr_autopilot.geodesy import ned_to_geodetic
@@ -249,7 +250,8 @@ def test_mavproxy_loads_and_saves_a_waypoint_file_against_the_autopilot(tmp_path
 
 def test_a_mission_flown_in_sitl_reaches_every_waypoint_within_its_radius(tmp_path: Path) -> None:
     radius_m = 0.3
-    with running_stack(tmp_path, ["--duration", "150"]) as stack:
+    rrd = tmp_path / "mission.rrd"
+    with running_stack(tmp_path, ["--duration", "150"], ["--rrd", str(rrd)]) as stack:
         gcs = stack.gcs
         c = client(stack)
         home_msg = gcs.wait_for("HOME_POSITION", 60.0, since=0)
@@ -272,6 +274,12 @@ def test_a_mission_flown_in_sitl_reaches_every_waypoint_within_its_radius(tmp_pa
             [m.fields for m in flown],
             err,
         )
+    # the recording has the mission's events and waypoints
+    data = rrd_columns(rrd)
+    texts = [t for row in data["/events"]["TextLog:text"] for t in row]
+    assert [t for t in texts if "reached" in t] == [f"mission item {i} reached" for i in range(4)]
+    assert "Mission complete" in texts
+    assert len(data["/plan/waypoints"]["Points2D:positions"][-1]) == 4
     truth = read_truth(stack.truth)
     track = np.column_stack([truth["north_m"], truth["east_m"]])
     for n, e in [*legs, (0.0, 0.0)]:

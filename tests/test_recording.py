@@ -91,6 +91,9 @@ def test_a_lockstep_run_is_recorded_with_its_plan_errors_and_actuators(tmp_path:
     assert 0.0 < np.max(np.linalg.norm(ellipse - centre, axis=1)) < 10.0
 
     # the SITL's true position beside the estimate (plan x = east, y = -north)
+    arrows = data["/plan/heading"]["Arrows2D:vectors"]
+    assert arrows and all(abs(np.linalg.norm(row[0]) - 0.3) < 1e-6 for row in arrows)
+    assert data["/plan/true_heading"]["Arrows2D:vectors"]
     truth = np.array([row[0] for row in data["/plan/truth"]["Points2D:positions"]])
     assert len(truth) > 20 and np.all(np.isfinite(truth))
     assert np.linalg.norm(truth[-1] - centre) < 0.3  # the estimate is near the truth

@@ -480,8 +480,11 @@ class Node:
     def _send_gcs(self, message: Message) -> None:
         name, fields = message
         self.gcs.send(name, **fields)
-        if self.recording is not None and name == "statustext":
-            self.recording.text(fields["severity"], fields["text"])
+        if self.recording is not None:
+            if name == "statustext":
+                self.recording.text(fields["severity"], fields["text"])
+            elif name == "mission_item_reached":
+                self.recording.text(int(Severity.INFO), f"mission item {fields['seq']} reached")
 
     def _status(self, severity: int, text: str) -> None:
         self._send_gcs(telemetry.statustext(severity, text))
@@ -562,7 +565,7 @@ class Node:
         lon = vehicle_io.number(f.get("lon_int")) * 1e-7
         if math.isfinite(lat) and math.isfinite(lon) and (lat, lon) != (0.0, 0.0):
             north, east = geodetic_to_ned(lat, lon, home.lat_deg, home.lon_deg)
-            self.recording.truth(north, east)
+            self.recording.truth(north, east, vehicle_io.number(f.get("yaw")))
 
     def _record(self, t_s: float, nav: NavState) -> None:
         """The step at ``t_s`` into the Rerun recording (its override has gone out)."""

@@ -11,6 +11,9 @@ Entities (units in the names, as elsewhere)::
     plan/reference      LineStrips2D  eta_ref(k+1..k+Np): the MPC's reference window
     plan/predicted      LineStrips2D  x(k+1..k+Np) under the optimal plan (Np points)
     plan/estimate       Points2D      the EKF position
+    plan/heading        Arrows2D      the EKF heading (0.3 m long, from the estimate)
+    plan/truth          Points2D      the true position, from a SITL's SIM_STATE
+    plan/true_heading   Arrows2D      the true heading
     plan/covariance     LineStrips2D  its 2-sigma ellipse (from the EKF's N/E covariance)
     plan/waypoints      Points2D      the mission in force (logged when it changes)
     errors/cross_track_m, errors/heading_rad          Scalars
@@ -18,7 +21,9 @@ Entities (units in the names, as elsewhere)::
     actuators/thrust_n  Scalars per jet (what the pulses produce by the PWM map)
     actuators/pwm_us    Scalars per jet
     solver/time_ms, solver/iterations, solver/status, solver/q_weights   Scalars
-    events              TextLog: mode and arming changes, every STATUSTEXT sent
+    ekf/innovation/<kind>   Scalars  latest z - h(x): heading, gyro, position
+    events              TextLog: mode and arming changes, every STATUSTEXT sent,
+                        mission items reached and the current item
 
 Plan coordinates: x = east_m, y = -north_m. Rerun's 2D views draw y downwards, so
 this shows the pool as a map seen from above, north up and east to the right; read
@@ -76,6 +81,12 @@ _CIRCLE = np.stack(
         np.sin(np.linspace(0.0, 2.0 * math.pi, _ELLIPSE_POINTS)),
     ]
 )  # (2, K) unit circle in (north, east)
+
+
+def _heading_arrow(north_m: float, east_m: float, heading_rad: float) -> rr.Arrows2D:
+    """A 0.3 m arrow along the heading (from north, clockwise) in plan coordinates."""
+    vector = plan_xy([0.3 * math.cos(heading_rad)], [0.3 * math.sin(heading_rad)])
+    return rr.Arrows2D(origins=plan_xy([north_m], [east_m]), vectors=vector)
 
 
 def plan_xy(north_m: npt.ArrayLike, east_m: npt.ArrayLike) -> FloatArray:
@@ -213,6 +224,7 @@ class Recording:
         self._steps += 1
         if plan:
             log("plan/estimate", rr.Points2D(plan_xy([nav.north_m], [nav.east_m])))
+            log("plan/heading", _heading_arrow(nav.north_m, nav.east_m, nav.yaw_rad))
             ellipse = covariance_ellipse(nav.north_m, nav.east_m, position_cov_m2)
             log("plan/covariance", rr.LineStrips2D([ellipse]))
         if target is not None:
@@ -246,9 +258,10 @@ class Recording:
         for kind, value in innovations.items():
             self._scalar(f"ekf/innovation/{kind}", np.asarray(value, dtype=np.float64))
 
-    def truth(self, north_m: float, east_m: float) -> None:
-        """The true position the SITL reports (SIM_STATE), at the current step's time."""
+    def truth(self, north_m: float, east_m: float, heading_rad: float) -> None:
+        """The true pose the SITL reports (SIM_STATE), at the current step's time."""
         self.stream.log("plan/truth", rr.Points2D(plan_xy([north_m], [east_m])))
+        self.stream.log("plan/true_heading", _heading_arrow(north_m, east_m, heading_rad))
 
     def mission(self, version: int, items: Sequence[MissionItem], home: Home | None) -> None:
         """Log the waypoints of the mission in force when it is new (needs home)."""
