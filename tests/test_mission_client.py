@@ -30,12 +30,17 @@ from asr_autopilot.mission.client import (
     MissionClient,
     MissionRefusedError,
     MissionTimeoutError,
-    item_fields,
-    item_from_fields,
     mission_result_name,
 )
 from asr_autopilot.mission.files import format_wpl, read_mission, write_mission
-from asr_autopilot.mission.items import Command, Frame, MissionItem, Result
+from asr_autopilot.mission.items import (
+    Command,
+    Frame,
+    MissionItem,
+    Result,
+    item_fields,
+    item_from_fields,
+)
 
 VEHICLE_SYSTEM = 7
 GCS_SYSTEM = 255

@@ -22,7 +22,7 @@ from udp_proxy import Faults
 from asr_autopilot.geodesy import ned_to_geodetic
 from asr_autopilot.mission.client import MissionClient, MissionRefusedError
 from asr_autopilot.mission.files import read_mission
-from asr_autopilot.mission.items import Command, Frame, MissionItem, Result
+from asr_autopilot.mission.items import Command, Frame, MissionItem, Result, item_fields
 from asr_autopilot.mission.store import MissionStore
 from sitl.truth import read_truth
 
@@ -133,24 +133,7 @@ def test_a_bad_item_or_a_cancelled_upload_leaves_the_old_mission(tmp_path: Path)
         link.send("mission_count", target_system=1, target_component=1, count=3, mission_type=0)
         gcs.wait_for("MISSION_REQUEST_INT", 5.0, lambda m: m.fields["seq"] == 0, since=start)
         item = global_wp(0, 5.0, 5.0)
-        link.send(
-            "mission_item_int",
-            target_system=1,
-            target_component=1,
-            seq=0,
-            frame=item.frame,
-            command=item.command,
-            current=0,
-            autocontinue=1,
-            param1=0.0,
-            param2=0.0,
-            param3=0.0,
-            param4=0.0,
-            x=item.x,
-            y=item.y,
-            z=item.z,
-            mission_type=0,
-        )
+        link.send("mission_item_int", target_system=1, target_component=1, **item_fields(item))
         gcs.wait_for("MISSION_REQUEST_INT", 5.0, lambda m: m.fields["seq"] == 1, since=start)
         link.send(
             "mission_ack",

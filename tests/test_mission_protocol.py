@@ -15,6 +15,7 @@ from asr_autopilot.mission.items import (
     MissionItem,
     MissionType,
     Result,
+    item_fields,
 )
 from asr_autopilot.mission.protocol import MissionServer, Outgoing, Peer
 
@@ -36,23 +37,8 @@ def wp(seq: int, lat: float = 47.3977419, lon: float = 8.5455938, z: float = -1.
 
 
 def fields(item: MissionItem) -> dict[str, Any]:
-    return {
-        "target_system": 1,
-        "target_component": 1,
-        "seq": item.seq,
-        "frame": item.frame,
-        "command": item.command,
-        "current": item.current,
-        "autocontinue": item.autocontinue,
-        "param1": item.param1,
-        "param2": item.param2,
-        "param3": item.param3,
-        "param4": item.param4,
-        "x": item.x,
-        "y": item.y,
-        "z": item.z,
-        "mission_type": item.mission_type,
-    }
+    """MISSION_ITEM_INT as a ground station addressed to the vehicle sends it."""
+    return {"target_system": 1, "target_component": 1, **item_fields(item)}
 
 
 class Vehicle:

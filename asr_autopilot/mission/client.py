@@ -36,7 +36,13 @@ from typing import Any, Protocol
 from asr_autopilot.errors import AsrError
 from asr_autopilot.links import Link
 from asr_autopilot.mavlink_io import Incoming, wait_readable
-from asr_autopilot.mission.items import MissionItem, MissionType, Result
+from asr_autopilot.mission.items import (
+    MissionItem,
+    MissionType,
+    Result,
+    item_fields,
+    item_from_fields,
+)
 
 DEFAULT_URL = "udpin:127.0.0.1:14550"
 """Where asr-autopilot sends its ground-station traffic by default."""
@@ -139,44 +145,6 @@ class MessageLink(Protocol):
     def receive(self) -> list[Incoming]: ...
 
     def fileno(self) -> int | None: ...
-
-
-def item_fields(item: MissionItem) -> dict[str, Any]:
-    """MISSION_ITEM_INT's fields for ``item`` (targets aside)."""
-    return {
-        "seq": item.seq,
-        "frame": item.frame,
-        "command": item.command,
-        "current": item.current,
-        "autocontinue": item.autocontinue,
-        "param1": item.param1,
-        "param2": item.param2,
-        "param3": item.param3,
-        "param4": item.param4,
-        "x": item.x,
-        "y": item.y,
-        "z": item.z,
-        "mission_type": item.mission_type,
-    }
-
-
-def item_from_fields(fields: dict[str, Any]) -> MissionItem:
-    """The :class:`MissionItem` a MISSION_ITEM_INT carries."""
-    return MissionItem(
-        seq=int(fields["seq"]),
-        frame=int(fields["frame"]),
-        command=int(fields["command"]),
-        current=int(fields["current"]),
-        autocontinue=int(fields["autocontinue"]),
-        param1=float(fields["param1"]),
-        param2=float(fields["param2"]),
-        param3=float(fields["param3"]),
-        param4=float(fields["param4"]),
-        x=int(fields["x"]),
-        y=int(fields["y"]),
-        z=float(fields["z"]),
-        mission_type=int(fields.get("mission_type", MissionType.MISSION)),
-    )
 
 
 class MissionClient:

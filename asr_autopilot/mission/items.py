@@ -14,7 +14,9 @@ from __future__ import annotations
 
 import enum
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, replace
+from typing import Any
 
 from asr_autopilot.errors import AsrError
 
@@ -139,6 +141,44 @@ class MissionItem:
 
     def with_seq(self, seq: int) -> MissionItem:
         return replace(self, seq=seq)
+
+
+def item_fields(item: MissionItem) -> dict[str, Any]:
+    """MISSION_ITEM_INT's fields for ``item`` (targets aside)."""
+    return {
+        "seq": item.seq,
+        "frame": item.frame,
+        "command": item.command,
+        "current": item.current,
+        "autocontinue": item.autocontinue,
+        "param1": item.param1,
+        "param2": item.param2,
+        "param3": item.param3,
+        "param4": item.param4,
+        "x": item.x,
+        "y": item.y,
+        "z": item.z,
+        "mission_type": item.mission_type,
+    }
+
+
+def item_from_fields(fields: Mapping[str, Any]) -> MissionItem:
+    """The :class:`MissionItem` a MISSION_ITEM_INT carries (a missing field: its default)."""
+    return MissionItem(
+        seq=int(fields.get("seq", 0)),
+        frame=int(fields.get("frame", 0)),
+        command=int(fields.get("command", 0)),
+        current=int(fields.get("current", 0)),
+        autocontinue=int(fields.get("autocontinue", 1)),
+        param1=float(fields.get("param1", 0.0)),
+        param2=float(fields.get("param2", 0.0)),
+        param3=float(fields.get("param3", 0.0)),
+        param4=float(fields.get("param4", 0.0)),
+        x=int(fields.get("x", 0)),
+        y=int(fields.get("y", 0)),
+        z=float(fields.get("z", 0.0)),
+        mission_type=int(fields.get("mission_type", MissionType.MISSION)),
+    )
 
 
 def _finite_or_nan(value: float) -> bool:

@@ -47,6 +47,8 @@ from asr_autopilot.mission.items import (
     Result,
     check_item,
     check_mission,
+    item_fields,
+    item_from_fields,
 )
 from asr_autopilot.supervisor import Severity
 
@@ -365,27 +367,11 @@ def _unsupported_text(kind: int) -> Outgoing:
 
 def _item(f: dict[str, Any], as_int: bool) -> MissionItem:
     """A MissionItem from MISSION_ITEM_INT fields, or MISSION_ITEM's floats converted."""
-    frame = int(f.get("frame", 0))
-    x, y = f.get("x", 0), f.get("y", 0)
-    if not as_int:
-        scale = _int_scale(frame)
-        x = _scaled(float(x), scale)
-        y = _scaled(float(y), scale)
-    return MissionItem(
-        seq=int(f.get("seq", 0)),
-        frame=frame,
-        command=int(f.get("command", 0)),
-        current=int(f.get("current", 0)),
-        autocontinue=int(f.get("autocontinue", 1)),
-        param1=float(f.get("param1", 0.0)),
-        param2=float(f.get("param2", 0.0)),
-        param3=float(f.get("param3", 0.0)),
-        param4=float(f.get("param4", 0.0)),
-        x=int(x),
-        y=int(y),
-        z=float(f.get("z", 0.0)),
-        mission_type=int(f.get("mission_type", MissionType.MISSION)),
-    )
+    if as_int:
+        return item_from_fields(f)
+    scale = _int_scale(int(f.get("frame", 0)))
+    x, y = _scaled(float(f.get("x", 0.0)), scale), _scaled(float(f.get("y", 0.0)), scale)
+    return item_from_fields({**f, "x": x, "y": y})
 
 
 def _int_scale(frame: int) -> float:
@@ -403,30 +389,11 @@ def _scaled(value: float, scale: float) -> int:
 
 
 def _item_message(item: MissionItem, peer: Peer, as_int: bool) -> Outgoing:
-    x: float = item.x
-    y: float = item.y
-    if not as_int:
-        scale = 1.0 / _int_scale(item.frame)
-        x, y = item.x * scale, item.y * scale
-    return (
-        "mission_item_int" if as_int else "mission_item",
-        {
-            **_to(peer),
-            "seq": item.seq,
-            "frame": item.frame,
-            "command": item.command,
-            "current": item.current,
-            "autocontinue": item.autocontinue,
-            "param1": item.param1,
-            "param2": item.param2,
-            "param3": item.param3,
-            "param4": item.param4,
-            "x": x,
-            "y": y,
-            "z": item.z,
-            "mission_type": item.mission_type,
-        },
-    )
+    fields = {**_to(peer), **item_fields(item)}
+    if as_int:
+        return ("mission_item_int", fields)
+    scale = 1.0 / _int_scale(item.frame)
+    return ("mission_item", {**fields, "x": item.x * scale, "y": item.y * scale})
 
 
 _Handler = Callable[[MissionServer, dict[str, Any], Peer, float], list[Outgoing]]

@@ -37,7 +37,7 @@ from __future__ import annotations
 
 import enum
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -142,17 +142,12 @@ class MissionRunner:
 
     def __post_init__(self) -> None:
         self.speed_m_s = self.cruise_speed_m_s
-        self.first = 1 if self.skips_home_item() else 0
         self.jumps_left = {i.seq: int(i.param2) for i in self.items if i.command == Command.DO_JUMP}
-        self.current = max(self.current, self.first)
+        self.current = max(self.current, 1 if self.skips_home_item() else 0)
 
     def skips_home_item(self) -> bool:
         """Item 0 is the uploaded home, not a waypoint (see the module notes)."""
-        mode = self.settings.home_item
-        if mode != "auto" or not self.items:
-            return mode == "always" and bool(self.items)
-        first = self.items[0]
-        return first.command == Command.NAV_WAYPOINT and first.frame in ABSOLUTE_ALT_FRAMES
+        return skips_home_item(self.items, self.settings)
 
     # --------------------------------------------------------------- stepping
     def step(
@@ -392,6 +387,15 @@ def _nearest_near(
     heading = float(rows[best, 2])
     cross = -math.sin(heading) * float(dn[best]) + math.cos(heading) * float(de[best])
     return float(s[best]), cross
+
+
+def skips_home_item(items: Sequence[MissionItem], settings: MissionSettings) -> bool:
+    """Whether item 0 of ``items`` is the uploaded home, not a waypoint (module notes)."""
+    mode = settings.home_item
+    if mode != "auto" or not items:
+        return mode == "always" and bool(items)
+    first = items[0]
+    return first.command == Command.NAV_WAYPOINT and first.frame in ABSOLUTE_ALT_FRAMES
 
 
 def _reversal(points: list[tuple[float, float]]) -> int | None:

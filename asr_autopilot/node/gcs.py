@@ -43,6 +43,14 @@ MSG_ID_HOME_POSITION = 242
 ARM_FORCE_MAGIC = 21196
 
 
+def addressed_to(fields: dict[str, Any], system_id: int, component_id: int) -> bool:
+    """A message with these target fields is for (system_id, component_id): it names it,
+    or broadcasts (0); a message without targets is for everyone."""
+    system = fields.get("target_system", 0)
+    component = fields.get("target_component", 0)
+    return system in (0, system_id) and component in (0, component_id)
+
+
 class Vehicle(Protocol):
     """What the protocol needs of the running node."""
 
@@ -114,9 +122,7 @@ class GcsProtocol:
         return handler(msg)
 
     def _for_us(self, f: dict[str, Any]) -> bool:
-        system = f.get("target_system", 0)
-        component = f.get("target_component", 0)
-        return system in (0, self.system_id) and component in (0, self.component_id)
+        return addressed_to(f, self.system_id, self.component_id)
 
     # --------------------------------------------------------------- commands
     def _command(self, msg: Incoming) -> list[Message]:

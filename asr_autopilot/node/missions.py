@@ -14,7 +14,6 @@ import logging
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -23,9 +22,16 @@ from asr_autopilot.angles import wrap_pi
 from asr_autopilot.estimation import NavState
 from asr_autopilot.mavlink_io import Incoming
 from asr_autopilot.mission.protocol import MissionServer, Outgoing, Peer
-from asr_autopilot.mission.runner import EventKind, MissionRunner, MissionSettings, ned_of
+from asr_autopilot.mission.runner import (
+    EventKind,
+    MissionRunner,
+    MissionSettings,
+    ned_of,
+    skips_home_item,
+)
 from asr_autopilot.mission.store import MissionStore
 from asr_autopilot.node import telemetry
+from asr_autopilot.node.gcs import addressed_to
 from asr_autopilot.node.guidance import Target, TargetReport, crabbed
 from asr_autopilot.node.telemetry import Message
 from asr_autopilot.supervisor import Severity
@@ -77,7 +83,7 @@ class Missions:
     def handle(self, msg: Incoming, now_s: float) -> list[Message]:
         """Answer a mission message from the GCS link (anything else: nothing)."""
         fields = msg.fields
-        if not self._for_us(fields):
+        if not addressed_to(fields, self.system_id, self.component_id):
             return []
         out = self.server.handle(msg.type, fields, Peer(msg.src_system, msg.src_component), now_s)
         return self._encode(out) + self._changed()
@@ -97,7 +103,8 @@ class Missions:
 
     def available(self) -> bool:
         """A mission with at least one item to fly is in force."""
-        return len(self.server.items) > (1 if self._home_item() else 0)
+        items = self.server.items
+        return len(items) > (1 if skips_home_item(items, self.settings) else 0)
 
     # -------------------------------------------------------------- flying
     def start(self) -> None:
@@ -188,23 +195,6 @@ class Missions:
 
     def _current_message(self) -> Message:
         return ("mission_current", {"seq": self.server.current, "total": len(self.server.items)})
-
-    def _home_item(self) -> bool:
-        probe = MissionRunner(
-            items=self.server.items,
-            to_ned=ned_of(0.0, 0.0),
-            settings=self.settings,
-            cruise_speed_m_s=1.0,
-            corner_radius_m=0.0,
-            dt_s=self.dt_s,
-            horizon=1,
-        )
-        return probe.skips_home_item()
-
-    def _for_us(self, fields: dict[str, Any]) -> bool:
-        system = fields.get("target_system", 0)
-        component = fields.get("target_component", 0)
-        return system in (0, self.system_id) and component in (0, self.component_id)
 
     def _encode(self, out: list[Outgoing]) -> list[Message]:
         """The protocol's answers as the node sends them (STATUSTEXT cut to one message)."""
