@@ -40,6 +40,14 @@ _SCHEME = re.compile(r"([A-Za-z][A-Za-z0-9+.-]*):")
 _DIGITS = re.compile(r"[0-9]+")
 
 
+def free_udp_port() -> int:
+    """A UDP port on 127.0.0.1 nobody is bound to right now (for local processes and
+    tests; another process may still take it before it is used)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
 class LinkOpenError(AsrError, OSError):
     """A link cannot be opened; the message is one line naming the link and the problem."""
 

@@ -11,11 +11,11 @@ from pathlib import Path
 
 import numpy as np
 import numpy.typing as npt
-from sitl_harness import free_udp_port
 from udp_proxy import Faults, UdpProxy
 
 from asr_autopilot.config import config_dir
 from asr_autopilot.groundstation import GroundStation
+from asr_autopilot.links import free_udp_port
 from asr_autopilot.scenarios import SCENARIO_NAMES, make_scenario
 from sitl.truth import read_truth
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import socket
 import subprocess
 import sys
 from collections.abc import Iterator, Sequence
@@ -13,15 +12,9 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 
+from asr_autopilot.links import free_udp_port
 from sitl.client import SitlClient
 from sitl.settings import SitlConfig
-
-
-def free_udp_port() -> int:
-    """A UDP port on 127.0.0.1 nobody is bound to right now."""
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 @dataclass

@@ -9,11 +9,9 @@ import sys
 import time
 from pathlib import Path
 
-from sitl_harness import free_udp_port
-
 from asr_autopilot.config import config_dir
 from asr_autopilot.groundstation import GroundStation
-from asr_autopilot.links import Link, wait_any
+from asr_autopilot.links import Link, free_udp_port, wait_any
 
 NEUTRAL_US = 1500
 

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from asr_autopilot.links import Link, LinkOpenError, parse_url, wait_any
+from asr_autopilot.links import Link, LinkOpenError, free_udp_port, parse_url, wait_any
 from asr_autopilot.mavlink_io import Incoming
 
 MAV_TYPE_GCS = 6
@@ -32,12 +32,6 @@ def heartbeat(link: Link, mav_type: int = MAV_TYPE_GCS, custom_mode: int = 0) ->
         custom_mode=custom_mode,
         system_status=4,
     )
-
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def receive_until(

@@ -10,7 +10,6 @@ waits in select; nothing sleeps.
 from __future__ import annotations
 
 import math
-import socket
 import threading
 import time
 from collections.abc import Callable, Iterator
@@ -23,7 +22,7 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from asr_autopilot.cli.mission import main
-from asr_autopilot.links import Link, wait_any
+from asr_autopilot.links import Link, free_udp_port, wait_any
 from asr_autopilot.mavlink_io import Incoming
 from asr_autopilot.mission.client import (
     MAV_RESULT_NAMES,
@@ -47,12 +46,6 @@ GCS_SYSTEM = 255
 GCS_COMPONENT = 190
 TIMEOUT_S = 0.2  # the client's, kept short: a lost message costs one timeout
 WAIT_S = 5.0  # the fake vehicle's deadline for anything it waits for
-
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def mission() -> list[MissionItem]:

@@ -15,11 +15,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 from autopilot_harness import Stack, running_stack
-from sitl_harness import free_udp_port
 from test_recording import _columns as rrd_columns
 from udp_proxy import Faults
 
 from asr_autopilot.geodesy import ned_to_geodetic
+from asr_autopilot.links import free_udp_port
 from asr_autopilot.mission.client import MissionClient, MissionRefusedError
 from asr_autopilot.mission.files import read_mission
 from asr_autopilot.mission.items import Command, Frame, MissionItem, Result, item_fields

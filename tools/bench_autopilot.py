@@ -41,7 +41,6 @@ import math
 import os
 import resource
 import signal
-import socket
 import subprocess
 import sys
 import tempfile
@@ -57,6 +56,7 @@ import numpy.typing as npt
 from asr_autopilot.config import config_dir
 from asr_autopilot.geodesy import geodetic_to_ned
 from asr_autopilot.groundstation import GroundStation
+from asr_autopilot.links import free_udp_port
 from asr_autopilot.mavlink_io import Incoming
 from asr_autopilot.metrics import CONVERGED_M, cross_track_m
 from asr_autopilot.node.settings import AutopilotConfig, load_autopilot
@@ -91,12 +91,6 @@ class BenchError(RuntimeError):
     """A run did not get as far as the measurement."""
 
 
-def _free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
 def _cpu_ticks(pid: int) -> int:
     """utime + stime of ``pid`` (every thread), in clock ticks."""
     stat = Path(f"/proc/{pid}/stat").read_text(encoding="ascii")
@@ -111,9 +105,9 @@ class Stack:
         self.workdir = workdir
         self.procs: list[subprocess.Popen[bytes]] = []
         self.logs: list[TextIO] = []
-        gcs_port = _free_port()
+        gcs_port = free_udp_port()
         self.gs = GroundStation(f"udpin:127.0.0.1:{gcs_port}")
-        sitl_port = _free_port()  # the ground station holds gcs_port: no collision
+        sitl_port = free_udp_port()  # the ground station holds gcs_port: no collision
         self.gs.keep = lambda m: m.type in KEEP
         self.sitl_log = workdir / f"{log_name}.sitl.log"
         self.ap_log = workdir / f"{log_name}.autopilot.log"

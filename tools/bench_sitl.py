@@ -14,18 +14,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import socket
 import subprocess
 import sys
 import time
 
+from asr_autopilot.links import free_udp_port
 from sitl.client import SitlClient
-
-
-def _free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -34,7 +28,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--sim-seconds", type=float, default=60.0)
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
-    port = _free_port()
+    port = free_udp_port()
     proc = subprocess.Popen(
         [sys.executable, "-m", "sitl.cli", "--listen", f"udpin:127.0.0.1:{port}", "--lockstep"],
     )

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import socket
 import subprocess
 import sys
 import time
@@ -29,6 +28,7 @@ from asr_autopilot.errors import AsrError
 from asr_autopilot.figures import Track, metrics, render, track_of
 from asr_autopilot.geodesy import ned_to_geodetic
 from asr_autopilot.groundstation import GroundStation
+from asr_autopilot.links import free_udp_port
 from asr_autopilot.mission.client import MissionClient, MissionProtocolError
 from asr_autopilot.mission.items import Command, Frame, MissionItem
 from asr_autopilot.trajectory import Path as RefPath
@@ -83,12 +83,6 @@ SCENARIOS = {
         ),
     )
 }
-
-
-def _free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def _say(text: str) -> None:
@@ -150,7 +144,7 @@ def _reference(scenario: DemoScenario) -> RefPath:
 def fly(scenario: DemoScenario, out: Path, adaptive: bool, seed: int) -> Path:
     """One run of the scenario's mission; the truth file it leaves."""
     label = "adaptive" if adaptive else "fixed"
-    sitl_port, gcs_port = _free_port(), _free_port()
+    sitl_port, gcs_port = free_udp_port(), free_udp_port()
     truth = out / f"truth-{label}.npz"
     sitl = [
         sys.executable,
