@@ -15,6 +15,7 @@ from typing import Any
 from asr_autopilot.links import Link, wait_any
 from asr_autopilot.mavlink_io import Inbox, Incoming
 from asr_autopilot.node import telemetry
+from asr_autopilot.signing import SigningKey
 
 MAV_CMD_DO_SET_MODE = 176
 MAV_CMD_COMPONENT_ARM_DISARM = 400
@@ -42,8 +43,10 @@ class GroundStation:
         component_id: int = 190,
         target_system: int = 1,
         target_component: int = 1,
+        signing: SigningKey | None = None,
     ) -> None:
-        self.link = Link(url, system_id, component_id, name="gcs")
+        """``signing``: sign what is sent, and hear only validly signed messages."""
+        self.link = Link(url, system_id, component_id, name="gcs", signing=signing)
         self.target_system = target_system
         self.target_component = target_component
         self.heard = Heard()

@@ -31,6 +31,7 @@ from typing import Any
 
 from asr_autopilot.errors import AsrError
 from asr_autopilot.mavlink_io import Incoming, LinkStats, MavlinkEndpoint, wait_readable
+from asr_autopilot.signing import SigningKey
 
 #: Baud rate of a serial link whose url gives none.
 DEFAULT_BAUD = 115200
@@ -117,13 +118,22 @@ class Link:
 
     Opens at once (:class:`LinkOpenError` if it cannot); from then on no method raises.
     ``url`` is the normalised address (see :func:`parse_url`); messages name the link as
-    ``"<name> link <address as given>"``.
+    ``"<name> link <address as given>"``. With ``signing`` the link signs what it sends
+    and refuses what is not validly signed (see :mod:`asr_autopilot.signing`).
     """
 
     def __init__(
-        self, url: str, system_id: int, component_id: int, *, name: str, retry_s: float = 1.0
+        self,
+        url: str,
+        system_id: int,
+        component_id: int,
+        *,
+        name: str,
+        retry_s: float = 1.0,
+        signing: SigningKey | None = None,
     ) -> None:
         self.name = name
+        self.signing = signing
         self._given = url.strip()
         try:
             self.url = parse_url(url)
@@ -163,7 +173,13 @@ class Link:
                     raise self._error("port already in use")
                 if kind == "udpout":  # pymavlink would silently drop every send
                     socket.getaddrinfo(host, int(port), socket.AF_INET, socket.SOCK_DGRAM)
-            return MavlinkEndpoint(target, self.system_id, self.component_id, autoreconnect=False)
+            return MavlinkEndpoint(
+                target,
+                self.system_id,
+                self.component_id,
+                autoreconnect=False,
+                signing=self.signing,
+            )
         except LinkOpenError:
             raise
         except Exception as err:  # OSError, or pymavlink's ValueError for what it cannot parse
@@ -203,10 +219,7 @@ class Link:
 
     def _retire(self, endpoint: MavlinkEndpoint) -> None:
         self._endpoint = None
-        done, now = self._closed_stats, endpoint.stats
-        done.messages += now.messages
-        done.bad_data += now.bad_data
-        done.foreign += now.foreign
+        self._closed_stats.add(endpoint.stats)
         with suppress(OSError):  # a dead port may fail to close; it is given up anyway
             endpoint.close()
 
@@ -220,14 +233,16 @@ class Link:
     @property
     def stats(self) -> LinkStats:
         """What arrived, summed over every connection the link has had (a snapshot)."""
-        done = self._closed_stats
-        total = LinkStats(done.messages, done.bad_data, done.foreign)
+        total = LinkStats()
+        total.add(self._closed_stats)
         if self._endpoint is not None:
-            now = self._endpoint.stats
-            total.messages += now.messages
-            total.bad_data += now.bad_data
-            total.foreign += now.foreign
+            total.add(self._endpoint.stats)
         return total
+
+    @property
+    def peer(self) -> tuple[str, int] | None:
+        """udpin: the address of the one peer heard (None before, or while down)."""
+        return None if self._endpoint is None else self._endpoint.peer
 
     def fileno(self) -> int | None:
         """Descriptor to wait on for incoming data; None while down."""

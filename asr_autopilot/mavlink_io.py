@@ -20,12 +20,19 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any
 
+from asr_autopilot.signing import SigningKey, signing_timestamp
+
 os.environ.setdefault("MAVLINK20", "1")  # before pymavlink is imported: MAVLink 2 framing
 
 from pymavlink import mavutil
 
 #: Largest datagram read in one call (pymavlink's UDP_MAX_PACKET_LEN).
 UDP_MAX_PACKET_LEN = 65535
+#: Wall seconds between raising the signing clock to the wall clock (as MAVProxy does):
+#: it counts one tick (10 us) per message sent, so an idle link falls behind.
+SIGNING_CLOCK_PERIOD_S = 1.0
+#: pymavlink's reason for a frame its signing check refused.
+REFUSED_REASON = "Invalid signature"
 #: Wall seconds a silent udpin peer keeps its place before another address may take it
 #: (an autopilot restarted on a new source port).
 PEER_TIMEOUT_S = 2.0
@@ -40,6 +47,22 @@ class LinkStats:
     """Frames that failed to decode (bad CRC, truncated, unknown id, garbage bytes)."""
     foreign: int = 0
     """Datagrams from an address other than the peer's, dropped."""
+    unsigned: int = 0
+    """Signing on: messages refused for carrying no signature (MAVLink 1 frames too)."""
+    bad_signature: int = 0
+    """Signing on: messages refused for a wrong signature or a replayed or stale timestamp."""
+    refused: dict[str, int] = field(default_factory=dict)
+    """Signing on: the messages refused (unsigned or badly signed), by type."""
+
+    def add(self, other: LinkStats) -> None:
+        """Add ``other``'s counts to these."""
+        self.messages += other.messages
+        self.bad_data += other.bad_data
+        self.foreign += other.foreign
+        self.unsigned += other.unsigned
+        self.bad_signature += other.bad_signature
+        for kind, count in other.refused.items():
+            self.refused[kind] = self.refused.get(kind, 0) + count
 
 
 def wait_readable(fds: Sequence[int], timeout_s: float, spin_s: float = 0.0) -> list[int]:
@@ -130,7 +153,13 @@ class MavlinkEndpoint:
     """A pymavlink connection, e.g. ``udpin:127.0.0.1:14560``, speaking MAVLink 2."""
 
     def __init__(
-        self, url: str, system_id: int, component_id: int, *, autoreconnect: bool = True
+        self,
+        url: str,
+        system_id: int,
+        component_id: int,
+        *,
+        autoreconnect: bool = True,
+        signing: SigningKey | None = None,
     ) -> None:
         """Open ``url``; an OSError (or ValueError for a malformed url) if it cannot be.
 
@@ -138,6 +167,10 @@ class MavlinkEndpoint:
         then neither reconnects nor prints, and makes one TCP connect attempt, not a
         sleeping retry loop; serial write errors and a TCP peer's close raise OSError
         instead of being printed and swallowed.
+
+        With ``signing`` every message sent is signed and only validly signed, fresh
+        messages are received (see :mod:`asr_autopilot.signing`); the others are
+        counted in :attr:`stats` (``unsigned``, ``bad_signature``, ``refused``).
         """
         retries = {} if autoreconnect else {"retries": 0}
         self._conn: Any = mavutil.mavlink_connection(
@@ -169,6 +202,68 @@ class MavlinkEndpoint:
             isinstance(conn, mavutil.mavudp) and not conn.udp_server and not conn.broadcast
         )
         """udpout: read by :meth:`_receive_udp_stream`."""
+        self.signed = signing is not None
+        self._next_clock_s = 0.0
+        self._check_failed = False
+        if signing is not None:
+            self._enable_signing(signing)
+
+    def _enable_signing(self, key: SigningKey) -> None:
+        """pymavlink's signing, with every refusal counted, and one flaw mended.
+
+        pymavlink's ``check_signature`` records a frame's timestamp as its stream's
+        latest *before* it compares the signature, so one forged frame with a timestamp
+        far ahead would make the real sender's frames look replayed until its clock
+        caught up: a denial of service by anyone who can send a datagram. Here the
+        stream's timestamp is put back when the check fails.
+        """
+        conn = self._conn
+        conn.setup_signing(
+            key.secret,
+            sign_outgoing=True,
+            allow_unsigned_callback=self._refuse,
+            initial_timestamp=signing_timestamp(),
+        )
+        mav = conn.mav
+        check = mav.check_signature
+        streams: dict[tuple[int, int, int], int] = mav.signing.stream_timestamps
+
+        def checked(msgbuf: bytearray, src_system: int, src_component: int) -> bool:
+            stream = (msgbuf[-13], src_system, src_component)
+            before = streams.get(stream)
+            ok = bool(check(msgbuf, src_system, src_component))
+            if not ok:
+                if before is None:
+                    streams.pop(stream, None)
+                else:
+                    streams[stream] = before
+            self._check_failed = not ok
+            return ok
+
+        mav.check_signature = checked
+
+    def _refuse(self, mav: Any, msg_id: int) -> bool:
+        """pymavlink's ``allow_unsigned_callback``: called for every message without a
+        valid signature; counts it by kind and type, and refuses it."""
+        kind = mavutil.mavlink.mavlink_map.get(msg_id)
+        name = kind.msgname if kind is not None else f"id {msg_id}"
+        stats = self.stats
+        if self._check_failed:
+            stats.bad_signature += 1
+        else:
+            stats.unsigned += 1
+        self._check_failed = False
+        stats.refused[name] = stats.refused.get(name, 0) + 1
+        return False
+
+    def _signing_clock(self) -> None:
+        """Keep the signing clock no later than the wall clock (at most once a second)."""
+        now = time.monotonic()
+        if now < self._next_clock_s:
+            return
+        self._next_clock_s = now + SIGNING_CLOCK_PERIOD_S
+        signing = self._conn.mav.signing
+        signing.timestamp = max(signing.timestamp, signing_timestamp())
 
     def fileno(self) -> int:
         """Descriptor to wait on for incoming data."""
@@ -196,6 +291,8 @@ class MavlinkEndpoint:
         err, self._error = self._error, None
         if err is not None:
             raise err
+        if self.signed:
+            self._signing_clock()
         out: list[Incoming] = []
         try:
             if getattr(self._conn, "udp_server", False):
@@ -260,7 +357,8 @@ class MavlinkEndpoint:
 
     def _keep(self, msg: Any, out: list[Incoming]) -> bool:
         if msg.get_type() == "BAD_DATA":
-            self.stats.bad_data += 1
+            if msg.reason != REFUSED_REASON:  # refusals are counted by _refuse
+                self.stats.bad_data += 1
             return False
         self.stats.messages += 1
         out.append(Incoming(msg))

@@ -11,6 +11,7 @@ from types import FrameType
 from asr_autopilot.config import config_dir
 from asr_autopilot.errors import AsrError
 from asr_autopilot.mavlink_io import MavlinkEndpoint
+from asr_autopilot.signing import load_key
 from sitl.server import SitlServer
 from sitl.settings import load_profile, load_sitl
 from sitl.truth import TruthWriter
@@ -57,6 +58,14 @@ def _parser() -> argparse.ArgumentParser:
         "--system-id", type=int, default=1, metavar="N", help="MAVLink system id (default 1)"
     )
     p.add_argument(
+        "--key-file",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="MAVLink 2 signing: sign the link and refuse unsigned or replayed messages; "
+        "FILE holds the passphrase and must be readable by its owner only (chmod 600)",
+    )
+    p.add_argument(
         "--duration",
         type=float,
         default=None,
@@ -78,11 +87,12 @@ def main(argv: list[str] | None = None) -> int:
     try:
         config = load_sitl(args.config or config_dir() / "sitl.toml")
         profile = load_profile(args.profile)
+        key = None if args.key_file is None else load_key(args.key_file)
     except (AsrError, ValueError) as err:
         print(f"asr-sitl: {err}", file=sys.stderr)
         return 2
     try:
-        link = MavlinkEndpoint(args.listen, system_id=args.system_id, component_id=1)
+        link = MavlinkEndpoint(args.listen, system_id=args.system_id, component_id=1, signing=key)
     except OSError as err:
         print(f"asr-sitl: cannot open {args.listen}: {err.strerror or err}", file=sys.stderr)
         return 2

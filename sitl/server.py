@@ -116,7 +116,7 @@ class SitlServer:
         self._wall0, self._t_wall0 = time.monotonic(), 0.0
         self._locked = True
         self._ignored = 0
-        self._reported = (0, 0, 0, 0, 0)
+        self._reported = (0, 0, 0, 0, 0, 0)
         self._next_stats_s = STATS_PERIOD_S
         self._battery_t_s = 0.0
         self._emitters: dict[str, Callable[[float, PlantState], list[Message]]] = {
@@ -319,13 +319,21 @@ class SitlServer:
     def _report_bad_input(self) -> None:
         s = self.overrides.stats
         link = self.link.stats
-        counts = (link.bad_data, link.foreign, s.wrong_target, s.garbage_fields, self._ignored)
+        refused = link.unsigned + link.bad_signature  # signing on: unsigned, forged, replayed
+        counts = (
+            link.bad_data,
+            link.foreign,
+            s.wrong_target,
+            s.garbage_fields,
+            self._ignored,
+            refused,
+        )
         if counts != self._reported:
             self._reported = counts
-            bad, foreign, target, pwm, cmd = counts
+            bad, foreign, target, pwm, cmd, sig = counts
             self._status(
                 MAV_SEVERITY_WARNING,
-                f"SITL drop bad={bad} src={foreign} tgt={target} pwm={pwm} cmd={cmd}",
+                f"SITL drop bad={bad} src={foreign} tgt={target} pwm={pwm} cmd={cmd} sig={sig}",
             )
 
     # --------------------------------------------------------------- input

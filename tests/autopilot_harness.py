@@ -17,6 +17,7 @@ from asr_autopilot.config import config_dir
 from asr_autopilot.groundstation import GroundStation
 from asr_autopilot.links import free_udp_port
 from asr_autopilot.scenarios import SCENARIO_NAMES, make_scenario
+from asr_autopilot.signing import load_key
 from sitl.truth import read_truth
 
 FloatArray = npt.NDArray[np.float64]
@@ -51,6 +52,9 @@ class Stack:
     params: Path
     autopilot_cmd: list[str]
     proxy: UdpProxy | None = None
+    """The GCS link's fault-injecting relay (``gcs_faults``)."""
+    vehicle_proxy: UdpProxy | None = None
+    """The vehicle link's fault-injecting relay (``vehicle_faults``)."""
 
     def alive(self) -> bool:
         return self.sitl.poll() is None and self.autopilot.poll() is None
@@ -98,16 +102,24 @@ def running_stack(
     autopilot_args: Sequence[str] = (),
     lockstep: bool = True,
     gcs_faults: Faults | None = None,
+    vehicle_faults: Faults | None = None,
+    gcs_key: Path | None = None,
+    vehicle_key: Path | None = None,
 ) -> Iterator[Stack]:
     """asr-sitl (lockstep, truth file), asr-autopilot and a GroundStation for the block.
 
     With ``gcs_faults`` the GCS link runs through a :class:`UdpProxy` with those faults
-    both ways (``stack.proxy``).
+    both ways (``stack.proxy``); with ``vehicle_faults`` the vehicle link does
+    (``stack.vehicle_proxy``). ``gcs_key``: a signing key file for the GCS link, used by
+    the autopilot and the GroundStation; ``vehicle_key``: one for the vehicle link, used
+    by the autopilot and the SITL.
     """
     tmp_path.mkdir(parents=True, exist_ok=True)
     sitl_port, gcs_port = free_udp_port(), free_udp_port()
     proxy = None if gcs_faults is None else UdpProxy(gcs_port, gcs_faults, seed=7)
     autopilot_gcs_port = gcs_port if proxy is None else proxy.port
+    vehicle_proxy = None if vehicle_faults is None else UdpProxy(sitl_port, vehicle_faults, seed=11)
+    autopilot_vehicle_port = sitl_port if vehicle_proxy is None else vehicle_proxy.port
     truth = tmp_path / "truth.npz"
     params = tmp_path / "params.json"
     sitl_cmd = [
@@ -119,6 +131,7 @@ def running_stack(
         "--truth",
         str(truth),
         *(["--lockstep"] if lockstep else []),
+        *([] if vehicle_key is None else ["--key-file", str(vehicle_key)]),
         *sitl_args,
     ]
     ap_cmd = [
@@ -126,25 +139,29 @@ def running_stack(
         "-m",
         "asr_autopilot.cli.autopilot",
         "--vehicle",
-        f"udpout:127.0.0.1:{sitl_port}",
+        f"udpout:127.0.0.1:{autopilot_vehicle_port}",
         "--gcs",
         f"udpout:127.0.0.1:{autopilot_gcs_port}",
         "--params",
         str(params),
         "--mission",
         str(tmp_path / "mission.json"),
+        *([] if gcs_key is None else ["--gcs-key-file", str(gcs_key)]),
+        *([] if vehicle_key is None else ["--vehicle-key-file", str(vehicle_key)]),
         *autopilot_args,
     ]
-    gcs = GroundStation(f"udpin:127.0.0.1:{gcs_port}")
+    signing = None if gcs_key is None else load_key(gcs_key)
+    gcs = GroundStation(f"udpin:127.0.0.1:{gcs_port}", signing=signing)
     sitl = _popen(sitl_cmd)
     autopilot = _popen(ap_cmd)
-    stack = Stack(sitl, autopilot, gcs, truth, sitl_port, params, ap_cmd, proxy)
+    stack = Stack(sitl, autopilot, gcs, truth, sitl_port, params, ap_cmd, proxy, vehicle_proxy)
     try:
         yield stack
     finally:
         gcs.close()
-        if proxy is not None:
-            proxy.close()
+        for relay in (proxy, vehicle_proxy):
+            if relay is not None:
+                relay.close()
         for proc in (stack.autopilot, stack.sitl):
             if proc.poll() is None:
                 proc.terminate()
@@ -156,6 +173,17 @@ def running_stack(
                 proc.wait(timeout=10)
             if proc.stderr is not None:
                 proc.stderr.close()
+
+
+def key_file(
+    directory: Path, passphrase: str = "tank-test-passphrase", name: str = "signing.key"
+) -> Path:
+    """A signing key file ``directory/name`` holding ``passphrase``, owner-only."""
+    directory.mkdir(parents=True, exist_ok=True)
+    path = directory / name
+    path.write_text(passphrase + "\n", encoding="ascii")
+    path.chmod(0o600)
+    return path
 
 
 def truth_xte(

@@ -17,6 +17,7 @@ from asr_autopilot.links import Link, LinkOpenError
 from asr_autopilot.node.node import Node
 from asr_autopilot.node.parameters import make_store
 from asr_autopilot.node.settings import AutopilotConfig, load_autopilot
+from asr_autopilot.signing import load_key
 
 if TYPE_CHECKING:
     from asr_autopilot.node.recording import Recording
@@ -56,6 +57,23 @@ def _parser() -> argparse.ArgumentParser:
         default=DEFAULT_GCS,
         metavar="URL",
         help=f"link to the ground station (default {DEFAULT_GCS}, where QGroundControl listens)",
+    )
+    p.add_argument(
+        "--gcs-key-file",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="sign the GCS link with MAVLink 2 signing and refuse unsigned, badly signed and "
+        "replayed messages on it; FILE holds the passphrase (as MAVProxy's `signing key`) "
+        "and must be readable by its owner only (chmod 600)",
+    )
+    p.add_argument(
+        "--vehicle-key-file",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="sign the vehicle link the same way (the board or asr-sitl --key-file must "
+        "have the same passphrase)",
     )
     p.add_argument(
         "--config",
@@ -118,6 +136,8 @@ def main(argv: list[str] | None = None) -> int:
         params = make_store(config, params_path)
         mission_path = args.mission or default_mission_path()
         mission_path.parent.mkdir(parents=True, exist_ok=True)
+        gcs_key = None if args.gcs_key_file is None else load_key(args.gcs_key_file)
+        vehicle_key = None if args.vehicle_key_file is None else load_key(args.vehicle_key_file)
     except (AsrError, OSError) as err:
         print(f"asr-autopilot: {err}", file=sys.stderr)
         return 2
@@ -130,12 +150,15 @@ def main(argv: list[str] | None = None) -> int:
             links.vehicle_system_id,
             links.vehicle_component_id,
             name="vehicle",
+            signing=vehicle_key,
         )
     except LinkOpenError as err:
         print(f"asr-autopilot: {err}", file=sys.stderr)
         return 2
     try:
-        gcs = Link(args.gcs, links.gcs_system_id, links.gcs_component_id, name="gcs")
+        gcs = Link(
+            args.gcs, links.gcs_system_id, links.gcs_component_id, name="gcs", signing=gcs_key
+        )
     except LinkOpenError as err:
         vehicle.close()
         print(f"asr-autopilot: {err}", file=sys.stderr)
@@ -164,6 +187,9 @@ def main(argv: list[str] | None = None) -> int:
         params_path,
         mission_path,
     )
+    for name, key in (("gcs", gcs_key), ("vehicle", vehicle_key)):
+        if key is not None:
+            log.info("%s link signed (key file %s)", name, key.path)
     node.run(lambda: stop["requested"])
     log.info("stopped: thrusters neutral")
     return 0

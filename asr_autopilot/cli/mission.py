@@ -23,6 +23,7 @@ from asr_autopilot.mission.files import (
     write_mission,
 )
 from asr_autopilot.mission.items import MissionItem
+from asr_autopilot.signing import SigningKeyError, load_key
 
 PROG = "asr-mission"
 EXIT_OK = 0
@@ -64,6 +65,14 @@ def _parser() -> argparse.ArgumentParser:
         default=DEFAULT_RETRIES,
         metavar="N",
         help=f"times to send again before giving up (default {DEFAULT_RETRIES})",
+    )
+    p.add_argument(
+        "--key-file",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="MAVLink 2 signing: sign what is sent with the passphrase in FILE (readable by "
+        "its owner only, chmod 600), for a vehicle that refuses unsigned messages",
     )
     commands = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
     up = commands.add_parser("upload", help="replace the vehicle's mission with FILE's")
@@ -141,10 +150,15 @@ def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
         items = _prepare(args)
+        key = None if args.key_file is None else load_key(args.key_file)
         client = MissionClient.open(
-            args.connect, timeout_s=args.timeout, retries=args.retries, progress=_progress
+            args.connect,
+            signing=key,
+            timeout_s=args.timeout,
+            retries=args.retries,
+            progress=_progress,
         )
-    except (_UsageError, MissionFileError, LinkOpenError) as err:
+    except (_UsageError, MissionFileError, LinkOpenError, SigningKeyError) as err:
         _say(f"{PROG}: {err}")
         return EXIT_USAGE
     try:

@@ -43,6 +43,7 @@ from asr_autopilot.mission.items import (
     item_fields,
     item_from_fields,
 )
+from asr_autopilot.signing import SigningKey
 
 DEFAULT_URL = "udpin:127.0.0.1:14550"
 """Where asr-autopilot sends its ground-station traffic by default."""
@@ -193,11 +194,13 @@ class MissionClient:
         *,
         system_id: int = 255,
         component_id: int = MAV_COMP_ID_MISSIONPLANNER,
+        signing: SigningKey | None = None,
         **settings: Any,
     ) -> MissionClient:
         """A client on a new link to ``url`` (closed by :meth:`close`); LinkOpenError if
-        it cannot be opened. ``settings``: those of the constructor."""
-        link = Link(url, system_id, component_id, name="gcs")
+        it cannot be opened. ``signing``: sign the link (a vehicle that requires signing
+        hears nothing else). ``settings``: those of the constructor."""
+        link = Link(url, system_id, component_id, name="gcs", signing=signing)
         client = cls(link, system_id=system_id, **settings)
         client._owned = link
         return client

@@ -38,6 +38,7 @@ from asr_autopilot.node.gcs import GcsProtocol
 from asr_autopilot.node.guidance import Guidance, Target
 from asr_autopilot.node.missions import Missions
 from asr_autopilot.node.navigation import Navigator
+from asr_autopilot.node.refusals import RefusalReporter
 from asr_autopilot.node.settings import AutopilotConfig
 from asr_autopilot.node.stream_requests import StreamRequests
 from asr_autopilot.node.streams import Streams
@@ -156,6 +157,7 @@ class Node:
             },
             config.links.stream_request_period_s,
         )
+        self.refusals = RefusalReporter()
         self._cpu = (time.process_time(), clock())
         self._load_permille = 0
         self._builders: dict[str, Callable[[float, NavState], Message | None]] = {
@@ -227,6 +229,7 @@ class Node:
             name, fields = telemetry.gcs_heartbeat()
             self.vehicle.send(name, **fields)
             self._request_streams(now_s)
+            self._report_refusals(now_s)
         wake_s = min(self._next_heartbeat_s, now_s + STALL_PERIOD_S)
         if not self.vehicle_alive(now_s):
             if now_s >= self._next_stall_s:
@@ -234,6 +237,18 @@ class Node:
                 self._stall_step(now_s)
             wake_s = min(wake_s, self._next_stall_s)
         return max(0.0, wake_s - now_s)
+
+    def _report_refusals(self, now_s: float) -> None:
+        """STATUSTEXT and log what the signed links refused since the last report."""
+        for link in (self.gcs, self.vehicle):
+            if link.signing is None:
+                continue
+            refusals = self.refusals.check(link.name, link.stats, now_s)
+            if refusals is None:
+                continue
+            log.warning("%s", refusals.log_line())
+            for text in refusals.status_texts():
+                self._status(Severity.WARNING, text)
 
     def shutdown(self) -> None:
         """Thrusters neutral, a last heartbeat, links closed."""
@@ -469,6 +484,9 @@ class Node:
         if msg.type == "HEARTBEAT":
             if int(msg.fields.get("type", -1)) == telemetry.MAV_TYPE_GCS:
                 self.gcs_heard_s = self.clock()
+            return
+        if msg.type == "SETUP_SIGNING":  # a key sent in the clear is not taken
+            self._status(Severity.WARNING, "SETUP_SIGNING ignored: key is set in its file")
             return
         if msg.type.startswith("MISSION_"):
             for message in self.missions.handle(msg, self.clock()):
