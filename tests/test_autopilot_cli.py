@@ -23,6 +23,8 @@ def _autopilot(tmp_path: Path, *args: str) -> subprocess.Popen[str]:
         "asr_autopilot.cli.autopilot",
         "--params",
         str(tmp_path / "params.json"),
+        "--mission",
+        str(tmp_path / "mission.json"),
         *args,
     ]
     return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -149,7 +151,9 @@ def test_malformed_frames_from_the_vehicle_are_counted_and_dropped(tmp_path: Pat
                 pitchspeed=0.0,
                 yawspeed=0.0,
             )
-            if t_ms > 1000 and bad_sent < 20:  # the link is up: now the garbage
+            # Once the autopilot has been heard (its start-up takes over a second on a busy
+            # machine; until then a udpin link has nobody to send to): now the garbage.
+            if board.peer is not None and bad_sent < 20:
                 board.send_raw(b"\xfd\x09\x00\x00\x00garbage-not-a-frame\x00\xff")
                 bad_sent += 1
             wait_any([board, gcs.link], 0.02)
