@@ -138,6 +138,8 @@ class Stack:
                     str(config_dir() / "autopilot.toml"),
                     "--params",
                     str(workdir / f"{log_name}.params.json"),
+                    "--mission",
+                    str(workdir / f"{log_name}.mission.json"),
                 ],
                 self.ap_log,
             )
