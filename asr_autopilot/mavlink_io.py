@@ -31,6 +31,8 @@ UDP_MAX_PACKET_LEN = 65535
 #: Wall seconds between raising the signing clock to the wall clock (as MAVProxy does):
 #: it counts one tick (10 us) per message sent, so an idle link falls behind.
 SIGNING_CLOCK_PERIOD_S = 1.0
+#: The first byte of a MAVLink 2 and of a MAVLink 1 frame.
+_FRAME_STARTS = (b"\xfd", b"\xfe")
 #: pymavlink's reason for a frame its signing check refused.
 REFUSED_REASON = "Invalid signature"
 #: Wall seconds a silent udpin peer keeps its place before another address may take it
@@ -342,6 +344,7 @@ class MavlinkEndpoint:
             if conn.first_byte:
                 conn.auto_mavlink_version(data)
             mav = conn.mav
+            self._start_datagram(mav, data)
             chunk: bytes = data
             while True:
                 try:
@@ -354,6 +357,22 @@ class MavlinkEndpoint:
                     break
                 self._keep(msg, out)
                 chunk = b""
+
+    def _start_datagram(self, mav: Any, data: bytes) -> None:
+        """Before a datagram is parsed: one that begins with a start-of-frame byte begins
+        a frame, so a frame the parser still holds unfinished from the datagram before
+        (one cut short: truncated, or garbage with a start byte in it) is dropped and
+        counted. Without this its claimed length took the next datagrams' frames (a
+        lockstep echo, a parameter request) for its rest. A datagram that begins with
+        any other byte continues it: senders that split frames over datagrams (serial
+        bridges) still work, unless a piece happens to begin with 0xFD or 0xFE.
+        """
+        if data[:1] in _FRAME_STARTS and len(mav.buf) > mav.buf_index:
+            self.stats.bad_data += 1
+            mav.buf = bytearray()
+            mav.buf_index = 0
+            mav.expected_length = mavutil.mavlink.HEADER_LEN_V1 + 2
+            mav.have_prefix_error = False
 
     def _keep(self, msg: Any, out: list[Incoming]) -> bool:
         if msg.get_type() == "BAD_DATA":
@@ -385,6 +404,7 @@ class MavlinkEndpoint:
             if stranger and now - self._peer_heard < PEER_TIMEOUT_S:
                 self.stats.foreign += 1
                 continue
+            self._start_datagram(self._conn.mav, data)
             try:
                 msgs = self._conn.mav.parse_buffer(data) or []
             except Exception:  # pymavlink raises on some malformed frames

@@ -352,8 +352,10 @@ class SitlServer:
         tc1, ts1 = int(msg.fields.get("tc1", 0)), int(msg.fields.get("ts1", 0))
         if tc1 == 0:  # a request from the peer: answer with our (simulated) clock
             self.link.send("timesync", tc1=self._t_ns(), ts1=ts1)
-        else:
-            self._echoed_ns = ts1
+        elif ts1 > self._t_ns():
+            self._ignored += 1  # an "echo" of a time not reached yet answers nothing of ours
+        elif self._echoed_ns is None or ts1 > self._echoed_ns:
+            self._echoed_ns = ts1  # an older echo after it must not hide this frame's
 
     def _on_command_long(self, msg: Incoming) -> None:
         f = msg.fields

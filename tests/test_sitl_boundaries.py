@@ -15,6 +15,7 @@ ALLOWED = {
     "asr_autopilot.pwm",
     "asr_autopilot.allocation",
     "asr_autopilot.mavlink_io",
+    "asr_autopilot.signing",  # the link's signing key file: I/O
     "asr_autopilot.angles",
     "asr_autopilot.truth_file",  # the truth file format: I/O, shared with its readers
 }

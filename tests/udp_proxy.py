@@ -94,6 +94,13 @@ class UdpProxy:
         with self._lock:
             self._cut_until_s = time.monotonic() + duration_s
 
+    def inject(self, data: bytes, upstream: bool) -> None:
+        """Send ``data`` from the relay's own socket, past the faults: towards upstream
+        (which takes it for the near peer's) or back to the near peer, once known."""
+        sock, addr = (self._far_sock, self.upstream) if upstream else (self._near_sock, self._near)
+        if addr is not None:
+            sock.sendto(data, addr)
+
     def close(self) -> None:
         self._stop.set()
         self._thread.join(timeout=5.0)

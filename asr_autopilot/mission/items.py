@@ -92,6 +92,8 @@ class Result(enum.IntEnum):
 CAPABILITY_MISSION_INT = 4
 #: Most items a mission may hold (the store and the executor are sized by it).
 MAX_ITEMS = 1000
+#: Range of MISSION_ITEM_INT's x and y.
+INT32_MIN, INT32_MAX = -(2**31), 2**31 - 1
 #: Largest DO_JUMP repeat count accepted (bounded repeats).
 MAX_JUMP_REPEATS = 1000
 #: Slowest and fastest cruise speed DO_CHANGE_SPEED may set, m/s.
@@ -212,6 +214,12 @@ def check_item(item: MissionItem) -> None:
             )
     if not _finite_or_nan(item.z):
         raise MissionItemError(Result.INVALID_PARAM7, seq, f"z is {item.z}")
+    # x, y of a MISSION_ITEM (floats, scaled here) can exceed MISSION_ITEM_INT's int32:
+    # such an item could never be sent back in a download.
+    if not INT32_MIN <= item.x <= INT32_MAX:
+        raise MissionItemError(Result.INVALID_PARAM5_X, seq, f"x {item.x:g} beyond int32")
+    if not INT32_MIN <= item.y <= INT32_MAX:
+        raise MissionItemError(Result.INVALID_PARAM6_Y, seq, f"y {item.y:g} beyond int32")
     if command in POSITION_COMMANDS:
         _check_position(item, frame)
     _PARAM_CHECKS[command](item)

@@ -178,7 +178,8 @@ class Missions:
     def telemetry(self, t_s: float) -> list[Message]:
         """Event messages of this step, and MISSION_CURRENT once a second."""
         out, self.pending = self.pending, []
-        if t_s >= self._next_current_s:
+        # Also when the vehicle clock went back (a reboot, or one sample stamped ahead).
+        if not self._next_current_s - CURRENT_PERIOD_S <= t_s < self._next_current_s:
             self._next_current_s = t_s + CURRENT_PERIOD_S
             out.append(self._current_message())
         return out

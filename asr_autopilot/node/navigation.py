@@ -6,7 +6,10 @@ are applying (:meth:`Navigator.set_wrench`), then is fused; the control step cal
 :meth:`Navigator.predict_to` for its own instant. A sample a little older than the
 estimate (a slower stream arriving after a faster one) is fused as if current; one
 much older is dropped and counted. Time going back by more than a second is a reboot
-of the vehicle: the filters keep their estimate and restart their clock there.
+of the vehicle: the filters keep their estimate and restart their clock there. So does
+a jump forward by more than :data:`MAX_PREDICT_S` (counted): the held wrench says
+nothing about minutes of silence, and one corrupt stamp (a time_boot_ms near 2^32 ms,
+49 days on) would otherwise cost hours of RK4 substeps and blow up the covariance.
 
 Home is either configured or the mean of the first fixes; until it is known no
 position is fused, so the EKF cannot report convergence and arming is refused.
@@ -41,6 +44,8 @@ FloatArray = npt.NDArray[np.float64]
 
 #: Time going back by more than this is a vehicle reboot, not a late sample, s.
 REBOOT_JUMP_S = 1.0
+#: Time going forward by more than this is a clock jump, not a gap to predict over, s.
+MAX_PREDICT_S = 10.0
 
 
 @dataclass(frozen=True)
@@ -61,6 +66,8 @@ class NavCounters:
     """Times sustained gate rejections put the position back at the fix."""
     non_finite_time: int = 0
     reboots: int = 0
+    time_jumps: int = 0
+    """Jumps forward by more than MAX_PREDICT_S (the clock restarted, nothing predicted)."""
 
 
 def home_from_fixes(fixes: list[tuple[float, float, float]]) -> Home:
@@ -137,17 +144,20 @@ class Navigator:
             self.t_s = t_s
             return True
         dt = t_s - self.t_s
-        if dt >= 0.0:
+        if 0.0 <= dt <= MAX_PREDICT_S:
             self.ekf.predict(dt, self._tau)
             self.t_s = t_s
             return True
-        if -dt <= self.io.late_sample_s:
+        if -self.io.late_sample_s <= dt < 0.0:
             return True
-        if -dt > REBOOT_JUMP_S:
-            self.counters.reboots += 1
+        if dt > MAX_PREDICT_S or -dt > REBOOT_JUMP_S:  # the clock jumped: restart it there
+            if dt > 0.0:
+                self.counters.time_jumps += 1
+            else:
+                self.counters.reboots += 1
+                self.last_sensor_t_s = -math.inf
             self.t_s = t_s
             self._depth_t_s = None
-            self.last_sensor_t_s = -math.inf
             return True
         self.counters.late_dropped += 1
         return False
@@ -264,7 +274,7 @@ class Navigator:
             self.counters.non_finite_time += 1
             return
         if self._depth_t_s is not None and s.t_s >= self._depth_t_s:
-            self.depth.predict(s.t_s - self._depth_t_s)
+            self.depth.predict(min(s.t_s - self._depth_t_s, MAX_PREDICT_S))  # see _advance
         elif self._depth_t_s is not None and self._depth_t_s - s.t_s > self.io.late_sample_s:
             self.counters.late_dropped += 1
             return

@@ -83,6 +83,8 @@ class Streams:
         """Streams due at vehicle time ``t_s``; each is then scheduled one interval on."""
         out = []
         for name, s in self._streams.items():
+            if s.next_s - s.interval_s > t_s + 1e-9:
+                s.next_s = -math.inf  # sent after t_s: the vehicle clock went back
             if s.interval_s > 0.0 and t_s >= s.next_s - 1e-9:
                 out.append(name)
                 # On the grid of the interval, so rates stay exact; restart after a gap.

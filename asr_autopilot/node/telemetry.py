@@ -251,7 +251,9 @@ def home_position(home: Home) -> Message:
 
 def servo_output_raw(t_s: float, channels: Sequence[int], pulses_us: Sequence[int]) -> Message:
     """SERVO_OUTPUT_RAW: the pulses this autopilot commands, on their channels (1..16)."""
-    fields: dict[str, Any] = {"time_usec": round(t_s * 1e6) if math.isfinite(t_s) else 0, "port": 0}
+    # time_usec is a uint32 here: it wraps after 71.6 min of vehicle time, as MAVLink says.
+    usec = round(t_s * 1e6) & 0xFFFFFFFF if math.isfinite(t_s) else 0
+    fields: dict[str, Any] = {"time_usec": usec, "port": 0}
     for ch in range(1, 17):
         fields[f"servo{ch}_raw"] = 0
     for ch, pulse in zip(channels, pulses_us, strict=True):
