@@ -34,7 +34,7 @@ from pathlib import Path
 from typing import Any, Literal, TypeVar
 
 from asr_autopilot.adaptive import AdaptiveSettings
-from asr_autopilot.atomic import set_aside, write_text_atomic
+from asr_autopilot.atomic import remove_stale_temps, set_aside, write_text_atomic
 from asr_autopilot.errors import AsrError, SettingError
 from asr_autopilot.estimation.settings import EkfSettings
 from asr_autopilot.mpc import MpcSettings
@@ -565,6 +565,7 @@ class ParamStore:
 
     def _load(self, path: Path) -> None:
         """Apply the stored values; never raises for a bad file, only warns."""
+        remove_stale_temps(path)  # left by a kill -9 mid-save
         try:
             data = path.read_bytes()
         except FileNotFoundError:

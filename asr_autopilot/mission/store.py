@@ -4,7 +4,8 @@ One JSON file holds the items exactly as uploaded (integers stay integers, NaN p
 are written as null). Saving goes through :func:`asr_autopilot.atomic.write_text_atomic`,
 so a ``kill -9`` at any moment leaves the old mission or the new one, never a mix. A
 file that cannot be read or checked is set aside as ``<name>.corrupt`` and the robot
-starts with no mission, saying why (:attr:`MissionStore.load_warning`).
+starts with no mission, saying why (:attr:`MissionStore.load_warning`). Loading also
+deletes the temp file a save killed half way left behind.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from dataclasses import asdict, fields
 from pathlib import Path
 from typing import Any
 
-from asr_autopilot.atomic import set_aside, write_text_atomic
+from asr_autopilot.atomic import remove_stale_temps, set_aside, write_text_atomic
 from asr_autopilot.mission.items import MissionItem, MissionItemError, check_mission
 
 STORE_VERSION = 1
@@ -33,6 +34,7 @@ class MissionStore:
         """The stored mission, or [] (with :attr:`load_warning` set if the file was bad)."""
         if self.path is None:
             return []
+        remove_stale_temps(self.path)  # left by a kill -9 mid-save
         try:
             text = self.path.read_text(encoding="utf-8")
         except FileNotFoundError:

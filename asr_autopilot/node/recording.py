@@ -31,12 +31,31 @@ values back as (north, east) = (-y, x).
 
 The solver status code is the index of :class:`~asr_autopilot.mpc.SolveStatus`:
 0 solved, 1 fallback plan, 2 fallback neutral.
+
+The file. Written without Rerun's footer (``FileSink(write_footer=False)``): the footer's
+chunk manifest is kept in memory until the stream closes and grew the autopilot by
+~27 MiB per simulated hour of flight (tools/soak.py); without it memory stays flat and
+the file is still a valid .rrd (``rerun rrd optimize`` adds the footer afterwards if
+random access is wanted; ``RrdReader(...).stream()`` reads it as it is).
+
+After a crash. Every :data:`SCALAR_BATCH` steps (2.5 s of vehicle time) the buffered
+scalars are sent and the stream is flushed to the file, so a ``kill -9`` loses at most
+the last 2.5 s of vehicle time (plus what Rerun's writer thread had not written yet).
+Rerun writes each message with one ``write``; a kill inside it can still leave a
+partial last message, which makes Rerun's reader refuse the whole file:
+:func:`recover_rrd` cuts it off. While a recording is open, ``<name>.open`` lies beside
+it (removed by :meth:`Recording.close`); a recording whose marker is still there when
+its path is opened again (the autopilot restarted after a crash) is not overwritten but
+kept, recovered, as ``<stem>.crashed-<n><suffix>`` (:func:`keep_unfinished`).
 """
 
 from __future__ import annotations
 
+import logging
 import math
+import os
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -45,6 +64,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from asr_autopilot.angles import wrap_pi
+from asr_autopilot.atomic import write_text_atomic
 from asr_autopilot.config import VehicleConfig
 from asr_autopilot.estimation import NavState
 from asr_autopilot.mission.items import MissionItem
@@ -54,6 +74,8 @@ from asr_autopilot.node.control import Command
 from asr_autopilot.node.guidance import Target
 from asr_autopilot.node.navigation import Home
 from asr_autopilot.supervisor import Decision
+
+logger = logging.getLogger(__name__)
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -71,7 +93,16 @@ tools/bench_recording.py (with/without, median of a step) every 5 steps with 20-
 scalar batches gave 1.28; every 10 with 50-step batches 0.93-1.05."""
 SCALAR_BATCH = 50
 """Steps of scalars sent together as columns (one call per entity, not one per step);
-a live viewer sees them 2.5 s late."""
+a live viewer sees them 2.5 s late. The stream is flushed (without waiting) after each
+batch: the most of the recording a kill -9 can lose is this many steps."""
+
+# The framing of an .rrd stream (Rerun's re_log_encoding, "RRF2"): a 12-byte stream
+# header, then messages of a 16-byte header (kind u64 LE, payload length u64 LE) and
+# the payload; a clean end is a message of kind 0 (End), followed by the footer.
+_RRD_FOURCC = b"RRF2"
+_STREAM_HEADER_BYTES = 12
+_MESSAGE_HEADER_BYTES = 16
+_END_KIND = 0
 
 _STATUS_CODES = {status: code for code, status in enumerate(SolveStatus)}
 _ELLIPSE_POINTS = 33  # closed polygon: 32 segments
@@ -130,8 +161,78 @@ def _blueprint() -> rrb.Blueprint:
     )
 
 
+@dataclass(frozen=True)
+class RrdTail:
+    """How an ``.rrd`` file ends."""
+
+    size_bytes: int
+    whole_bytes: int
+    """Length of its longest prefix made of whole messages (what Rerun can read)."""
+    finished: bool
+    """It ends with Rerun's end-of-stream marker: the stream was closed, not cut off."""
+
+
+def rrd_tail(path: Path) -> RrdTail | None:
+    """Walk the message headers of ``path``; None if it is not an RRF2 stream."""
+    with path.open("rb") as f:
+        size = os.fstat(f.fileno()).st_size
+        if f.read(4) != _RRD_FOURCC or size < _STREAM_HEADER_BYTES:
+            return None
+        offset = _STREAM_HEADER_BYTES
+        while offset + _MESSAGE_HEADER_BYTES <= size:
+            f.seek(offset)
+            header = f.read(_MESSAGE_HEADER_BYTES)
+            kind = int.from_bytes(header[:8], "little")
+            end = offset + _MESSAGE_HEADER_BYTES + int.from_bytes(header[8:], "little")
+            if end > size:
+                break
+            if kind == _END_KIND:
+                return RrdTail(size, size, True)
+            offset = end
+        return RrdTail(size, offset, False)
+
+
+def recover_rrd(path: Path) -> int:
+    """Cut a partial last message (a kill -9 inside Rerun's write) off ``path`` so that
+    Rerun reads everything before it; the number of bytes cut (0: nothing to do)."""
+    tail = rrd_tail(path)
+    if tail is None or tail.whole_bytes == tail.size_bytes:
+        return 0
+    os.truncate(path, tail.whole_bytes)
+    return tail.size_bytes - tail.whole_bytes
+
+
+def open_marker(path: Path) -> Path:
+    """The file that says the recording at ``path`` is open (not closed cleanly yet)."""
+    return path.with_name(path.name + ".open")
+
+
+def keep_unfinished(path: Path) -> Path | None:
+    """Before ``path`` is written anew: if the recording there was never closed (its
+    :func:`open_marker` is still there: the process was killed), recover it and move it
+    to ``<stem>.crashed-<n><suffix>``, the first free n; the new name, or None when
+    there was nothing to keep."""
+    marker = open_marker(path)
+    if not marker.exists():
+        return None
+    kept: Path | None = None
+    if path.exists() and path.stat().st_size > _STREAM_HEADER_BYTES:
+        recover_rrd(path)
+        n = 1
+        while path.with_name(f"{path.stem}.crashed-{n}{path.suffix}").exists():
+            n += 1
+        kept = path.with_name(f"{path.stem}.crashed-{n}{path.suffix}")
+        os.replace(path, kept)
+    marker.unlink(missing_ok=True)
+    return kept
+
+
 class Recording:
-    """One Rerun recording stream: to an ``.rrd`` file, to a viewer, or both."""
+    """One Rerun recording stream: to an ``.rrd`` file, to a viewer, or both.
+
+    A recording at ``rrd`` that was never closed is kept aside first
+    (:func:`keep_unfinished`).
+    """
 
     def __init__(
         self,
@@ -141,10 +242,15 @@ class Recording:
     ) -> None:
         if rrd is None and connect_url is None:
             raise ValueError("a Recording needs an .rrd path or a viewer URL")
+        self.rrd = rrd
         self.stream = rr.RecordingStream(APPLICATION_ID)
         sinks: list[rr.FileSink | rr.GrpcSink] = []
         if rrd is not None:
-            sinks.append(rr.FileSink(rrd))
+            kept = keep_unfinished(rrd)
+            if kept is not None:
+                logger.warning("%s was not closed (a crash?): kept as %s", rrd, kept.name)
+            write_text_atomic(open_marker(rrd), f"{os.getpid()}\n")
+            sinks.append(rr.FileSink(rrd, write_footer=False))
         if connect_url is not None:
             sinks.append(rr.GrpcSink(connect_url))
         self.stream.set_sinks(*sinks, default_blueprint=_blueprint())
@@ -252,6 +358,7 @@ class Recording:
         self._pending_steps += 1
         if self._pending_steps >= SCALAR_BATCH:
             self._send_scalars()
+            self.stream.flush(timeout_sec=0.0)  # to the file now, not at the batcher's tick
 
     def innovations(self, innovations: Mapping[str, FloatArray]) -> None:
         """The EKF's latest innovation of each measurement kind (ekf/innovation/<kind>)."""
@@ -295,6 +402,8 @@ class Recording:
         self._send_scalars()
         self.stream.flush(timeout_sec=5.0)
         self.stream.disconnect()
+        if self.rrd is not None:
+            open_marker(self.rrd).unlink(missing_ok=True)
 
 
 def _level(severity: int) -> rr.TextLogLevel:

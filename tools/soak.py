@@ -1,0 +1,488 @@
+#!/usr/bin/env python3
+"""Soak: missions flown for a long stretch of simulated time, in lockstep, with the
+autopilot's memory and CPU measured in windows of simulated time.
+
+    python tools/soak.py [--sim-minutes N] [--window-s S] [--laps-per-mission K]
+                         [--no-rrd] [--workdir DIR] [--json]
+
+It starts, on 127.0.0.1 only, ``asr-sitl --lockstep`` (pool profile, config/sitl.toml),
+``asr-autopilot`` (config/autopilot.toml, throw-away ``--params`` and ``--mission``
+files, ``--rrd`` recording unless ``--no-rrd``) and a
+:class:`~asr_autopilot.groundstation.GroundStation`. The ground station uploads a 4 x 4 m
+rectangle about home (LOCAL_NED waypoints, the paper's Gazebo corners) whose last item
+is a DO_JUMP back to the second corner, so one mission flies ``K`` laps without
+stopping; selects MISSION and arms; and every time "Mission complete" comes, uploads
+the mission again (its depth alternating between 0 and 0.5 m, which the planar MPC
+does not fly) and sends MAV_CMD_MISSION_START, until the vehicle's clock (ATTITUDE
+time_boot_ms) has run ``N`` simulated minutes.
+
+Every ``S`` simulated seconds it samples the autopilot's resident memory (VmRSS of
+/proc/PID/status) and CPU time (utime + stime of /proc/PID/stat, all threads), and
+prints one row per window: RSS MiB, CPU ms per simulated second (CPU time over the
+window's vehicle time) and the lockstep speed. Laps are cut at MISSION_ITEM_REACHED of
+the closing corner; each lap's cross-track RMS and max come from NAV_CONTROLLER_OUTPUT
+xtrack_error (the autopilot's estimate against its path, at the telemetry rate). The
+first lap of every mission starts with the approach from wherever the robot was and is
+flagged, not compared.
+
+The summary compares the end of the run with its start after a warm-up (the first
+``--warmup-windows`` windows: imports, the MPC's first solves, allocator pools):
+RSS growth (median of the last three windows minus median of the first three after
+warm-up), the CPU per simulated second (median of the last third of the windows over
+the median of the first third) and the lap cross-track RMS (median of the last third
+of the clean laps over the first third). ``--json`` prints all of it as one object.
+Exit status 0 when the run completed (whatever the figures), 1 if a process died or
+the vehicle stopped making progress.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import signal
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from types import FrameType
+from typing import Any, TextIO
+
+from asr_autopilot.groundstation import GroundStation
+from asr_autopilot.links import free_udp_port
+from asr_autopilot.mavlink_io import Incoming
+from asr_autopilot.mission.client import MissionClient
+from asr_autopilot.mission.items import Command, Frame, MissionItem
+
+RECTANGLE_M = ((2.0, 2.0), (-2.0, 2.0), (-2.0, -2.0), (2.0, -2.0), (2.0, 2.0))
+"""Corners (north, east) m about home: the paper's Gazebo rectangle, closed."""
+LAP_END_SEQ = len(RECTANGLE_M) - 1
+"""The item whose MISSION_ITEM_REACHED closes a lap (the closing corner)."""
+KEEP = {"HEARTBEAT", "COMMAND_ACK", "STATUSTEXT", "PARAM_VALUE"}
+"""Message types the ground station keeps (the rest is folded into the figures)."""
+STALL_WALL_S = 60.0
+"""Wall time without the vehicle's clock advancing after which the run is failed."""
+CLK_TCK = os.sysconf("SC_CLK_TCK")
+
+
+class SoakError(RuntimeError):
+    """The run could not go on (a process died, the vehicle stopped)."""
+
+
+def rss_kib(pid: int) -> int:
+    """Resident memory of ``pid`` (VmRSS), KiB."""
+    for line in Path(f"/proc/{pid}/status").read_text(encoding="ascii").splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1])
+    raise SoakError(f"no VmRSS for pid {pid}")
+
+
+def cpu_s(pid: int) -> float:
+    """utime + stime of ``pid`` (every thread), s."""
+    stat = Path(f"/proc/{pid}/stat").read_text(encoding="ascii")
+    rest = stat[stat.rindex(")") + 2 :].split()  # fields from 3 (state) on
+    return (int(rest[11]) + int(rest[12])) / CLK_TCK  # fields 14 and 15
+
+
+def rectangle_mission(laps: int, depth_m: float = 0.0) -> list[MissionItem]:
+    """The rectangle as LOCAL_NED waypoints, flown ``laps`` times (DO_JUMP to corner 2),
+    at ``depth_m`` (carried, not flown: the MPC is planar)."""
+    items = [
+        MissionItem(
+            seq=i,
+            frame=Frame.LOCAL_NED,
+            command=Command.NAV_WAYPOINT,
+            x=round(north * 1e4),
+            y=round(east * 1e4),
+            z=depth_m,
+        )
+        for i, (north, east) in enumerate(RECTANGLE_M)
+    ]
+    jump = MissionItem(
+        seq=len(items),
+        frame=Frame.MISSION,
+        command=Command.DO_JUMP,
+        param1=1.0,
+        param2=float(laps - 1),
+    )
+    return [*items, jump]
+
+
+@dataclass
+class Window:
+    """One window of simulated time."""
+
+    sim_s: float
+    """Vehicle time at its end, s."""
+    wall_s: float
+    rss_mib: float
+    cpu_s: float
+    """The autopilot's CPU time so far, s."""
+    cpu_ms_per_sim_s: float = math.nan
+    speed_x: float = math.nan
+    """Simulated over wall seconds in the window (the lockstep speed)."""
+    sitl_rss_mib: float = math.nan
+
+
+@dataclass
+class Lap:
+    """One lap, closed by MISSION_ITEM_REACHED of the closing corner."""
+
+    mission: int
+    lap: int
+    """Lap of its mission, 0 the first (with the approach)."""
+    end_sim_s: float
+    xte_rms_m: float
+    xte_max_m: float
+    samples: int
+
+    @property
+    def clean(self) -> bool:
+        return self.lap > 0
+
+
+@dataclass
+class Soak:
+    """What the ground station sees, folded into windows and laps as it arrives."""
+
+    window_s: float
+    pid: int
+    sitl_pid: int
+    sim_s: float = 0.0
+    windows: list[Window] = field(default_factory=list)
+    laps: list[Lap] = field(default_factory=list)
+    missions_started: int = 0
+    missions_completed: int = 0
+    texts: list[str] = field(default_factory=list)
+    _sumsq: float = 0.0
+    _max: float = 0.0
+    _n: int = 0
+    _lap: int = 0
+    _complete: bool = False
+    _progress_wall_s: float = field(default_factory=time.monotonic)
+
+    def sample(self) -> Window:
+        w = Window(self.sim_s, time.monotonic(), rss_kib(self.pid) / 1024.0, cpu_s(self.pid))
+        w.sitl_rss_mib = rss_kib(self.sitl_pid) / 1024.0
+        if self.windows:
+            prev = self.windows[-1]
+            dt_sim = w.sim_s - prev.sim_s
+            w.cpu_ms_per_sim_s = 1e3 * (w.cpu_s - prev.cpu_s) / dt_sim
+            w.speed_x = dt_sim / (w.wall_s - prev.wall_s)
+        self.windows.append(w)
+        return w
+
+    def take(self, msg: Incoming) -> bool:
+        """Fold one message in; whether the ground station should keep it."""
+        if msg.src_system != 1:
+            return msg.type in KEEP
+        f = msg.fields
+        if msg.type == "ATTITUDE":
+            t = float(f["time_boot_ms"]) / 1e3
+            if t > self.sim_s:
+                self.sim_s = t
+                self._progress_wall_s = time.monotonic()
+        elif msg.type == "NAV_CONTROLLER_OUTPUT" and self.missions_started:
+            xte = float(f["xtrack_error"])
+            self._sumsq += xte * xte
+            self._max = max(self._max, abs(xte))
+            self._n += 1
+        elif msg.type == "MISSION_ITEM_REACHED" and int(f["seq"]) == LAP_END_SEQ:
+            n = max(self._n, 1)
+            self.laps.append(
+                Lap(
+                    self.missions_started,
+                    self._lap,
+                    self.sim_s,
+                    math.sqrt(self._sumsq / n),
+                    self._max,
+                    self._n,
+                )
+            )
+            self._lap += 1
+            self._sumsq, self._max, self._n = 0.0, 0.0, 0
+        elif msg.type == "STATUSTEXT":
+            text = str(f["text"])
+            self.texts.append(text)
+            if text == "Mission complete":
+                self._complete = True
+                self.missions_completed += 1
+        return msg.type in KEEP
+
+    def begin_mission(self) -> None:
+        self.missions_started += 1
+        self._lap = 0
+        self._complete = False
+        self._sumsq, self._max, self._n = 0.0, 0.0, 0
+
+    @property
+    def complete(self) -> bool:
+        return self._complete
+
+    def stalled(self) -> bool:
+        return time.monotonic() - self._progress_wall_s > STALL_WALL_S
+
+
+def _median(values: list[float]) -> float:
+    good = [v for v in values if math.isfinite(v)]
+    return statistics.median(good) if good else math.nan
+
+
+def summary(windows: list[Window], laps: list[Lap], warmup: int) -> dict[str, Any]:
+    """RSS growth, CPU and cross-track drift: the end of the run against its start."""
+    steady = windows[1 + warmup :]  # window 0 is the first sample: no rates
+    out: dict[str, Any] = {"steady_windows": len(steady)}
+    if len(steady) >= 6:
+        first = [w.rss_mib for w in steady[:3]]
+        last = [w.rss_mib for w in steady[-3:]]
+        out["rss_start_mib"] = _median(first)
+        out["rss_end_mib"] = _median(last)
+        out["rss_growth_mib"] = out["rss_end_mib"] - out["rss_start_mib"]
+        third = max(1, len(steady) // 3)
+        out["cpu_start_ms_per_sim_s"] = _median([w.cpu_ms_per_sim_s for w in steady[:third]])
+        out["cpu_end_ms_per_sim_s"] = _median([w.cpu_ms_per_sim_s for w in steady[-third:]])
+        out["cpu_ratio"] = out["cpu_end_ms_per_sim_s"] / out["cpu_start_ms_per_sim_s"]
+    clean = [lap for lap in laps if lap.clean]
+    out["clean_laps"] = len(clean)
+    if len(clean) >= 3:
+        third = max(1, len(clean) // 3)
+        out["xte_start_rms_m"] = _median([lap.xte_rms_m for lap in clean[:third]])
+        out["xte_end_rms_m"] = _median([lap.xte_rms_m for lap in clean[-third:]])
+        out["xte_worst_rms_m"] = max(lap.xte_rms_m for lap in clean)
+    return out
+
+
+class Stack:
+    """asr-sitl, asr-autopilot and a ground station; always torn down by :meth:`close`."""
+
+    def __init__(self, workdir: Path, duration_s: float, rrd: bool) -> None:
+        self.procs: list[subprocess.Popen[bytes]] = []
+        self.logs: list[TextIO] = []
+        gcs_port = free_udp_port()
+        self.gs = GroundStation(f"udpin:127.0.0.1:{gcs_port}")
+        sitl_port = free_udp_port()  # the ground station holds gcs_port: no collision
+        self.rrd = workdir / "soak.rrd" if rrd else None
+        try:
+            self.sitl = self._start(
+                [
+                    sys.executable,
+                    "-m",
+                    "sitl.cli",
+                    "--listen",
+                    f"udpin:127.0.0.1:{sitl_port}",
+                    "--lockstep",
+                    "--duration",
+                    f"{duration_s:.0f}",
+                ],
+                workdir / "sitl.log",
+            )
+            self.autopilot = self._start(
+                [
+                    sys.executable,
+                    "-m",
+                    "asr_autopilot.cli.autopilot",
+                    "--vehicle",
+                    f"udpout:127.0.0.1:{sitl_port}",
+                    "--gcs",
+                    f"udpout:127.0.0.1:{gcs_port}",
+                    "--params",
+                    str(workdir / "params.json"),
+                    "--mission",
+                    str(workdir / "mission.json"),
+                    *([] if self.rrd is None else ["--rrd", str(self.rrd)]),
+                ],
+                workdir / "autopilot.log",
+            )
+        except BaseException:
+            self.close()
+            raise
+
+    def _start(self, cmd: list[str], log: Path) -> subprocess.Popen[bytes]:
+        out = log.open("w", encoding="utf-8")
+        self.logs.append(out)
+        proc = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT)
+        self.procs.append(proc)
+        return proc
+
+    def check_alive(self) -> None:
+        for proc, name in ((self.sitl, "asr-sitl"), (self.autopilot, "asr-autopilot")):
+            if proc.poll() is not None:
+                raise SoakError(f"{name} exited early with status {proc.returncode}")
+
+    def close(self) -> None:
+        self.gs.close()
+        for proc in reversed(self.procs):
+            if proc.poll() is None:
+                proc.terminate()
+        for proc in self.procs:
+            try:
+                proc.wait(timeout=15)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait(timeout=10)
+        for out in self.logs:
+            out.close()
+
+
+def _accepted(stack: Stack, ask: Callable[[], int]) -> Callable[[], bool]:
+    def check() -> bool:
+        stack.check_alive()
+        return ask() == 0
+
+    return check
+
+
+def run(
+    workdir: Path,
+    sim_minutes: float,
+    window_s: float,
+    laps_per_mission: int,
+    rrd: bool,
+    progress: Callable[[Window], None] | None = None,
+) -> tuple[Soak, dict[str, Any]]:
+    """Fly the soak; the folded observations and facts about the run."""
+    end_s = 60.0 * sim_minutes
+    stack = Stack(workdir, end_s + 120.0, rrd)
+    wall0 = time.monotonic()
+    try:
+        gs = stack.gs
+        soak = Soak(window_s, stack.autopilot.pid, stack.sitl.pid)
+        gs.keep = soak.take
+        gs.until(
+            lambda: gs.last_vehicle_heartbeat() is not None, 60.0, what="the autopilot's HEARTBEAT"
+        )
+        client = MissionClient(gs.link, system_id=255, target_system=1)
+        client.upload(rectangle_mission(laps_per_mission))
+        soak.begin_mission()
+        gs.until(_accepted(stack, lambda: gs.set_mode("mission", 5.0)), 60.0, what="MISSION")
+        gs.until(_accepted(stack, lambda: gs.arm(5.0)), 60.0, what="arming accepted")
+        soak.sample()
+        next_window_s = soak.sim_s + window_s
+
+        def event() -> bool:
+            stack.check_alive()
+            if soak.stalled():
+                raise SoakError(f"vehicle time stuck at {soak.sim_s:.1f} s")
+            return soak.complete or soak.sim_s >= min(next_window_s, end_s)
+
+        while soak.sim_s < end_s:
+            gs.until(event, STALL_WALL_S + 5.0, what="vehicle time or the mission's end")
+            if soak.sim_s >= next_window_s:
+                window = soak.sample()
+                next_window_s += window_s
+                for kept in gs.heard.by_type.values():  # bounded, however long the run
+                    del kept[:-50]
+                if progress is not None:
+                    progress(window)
+            if soak.complete and soak.sim_s < end_s:
+                # Alternate the depth: re-uploading the identical mission after it ended
+                # does not restart it (the node keeps the ended run of equal items), nor
+                # does MISSION_START while in MISSION.
+                depth_m = 0.5 * (soak.missions_started % 2)
+                client.upload(rectangle_mission(laps_per_mission, depth_m))
+                soak.begin_mission()
+                client.start()
+        facts: dict[str, Any] = {"wall_s": time.monotonic() - wall0}
+        stack.autopilot.send_signal(signal.SIGINT)
+        facts["autopilot_exit"] = stack.autopilot.wait(timeout=30)
+        if stack.rrd is not None:
+            facts["rrd_mib"] = stack.rrd.stat().st_size / 2**20
+        return soak, facts
+    finally:
+        stack.close()
+
+
+def _row(w: Window) -> str:
+    return (
+        f"{w.sim_s / 60.0:8.1f} {w.rss_mib:9.1f} {w.cpu_ms_per_sim_s:11.1f} "
+        f"{w.speed_x:7.1f} {w.sitl_rss_mib:9.1f}"
+    )
+
+
+HEADER = f"{'sim min':>8} {'RSS MiB':>9} {'CPU ms/s':>11} {'speed':>7} {'SITL MiB':>9}"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--sim-minutes", type=float, default=30.0, help="vehicle time (30)")
+    parser.add_argument("--window-s", type=float, default=60.0, help="window, sim s (60)")
+    parser.add_argument("--laps-per-mission", type=int, default=5, help="laps per upload (5)")
+    parser.add_argument("--warmup-windows", type=int, default=2, help="left out (2)")
+    parser.add_argument("--no-rrd", action="store_true", help="fly without --rrd")
+    parser.add_argument("--workdir", type=Path, help="keep the logs and files here")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    args = parser.parse_args(argv)
+    if args.sim_minutes <= 0 or args.window_s <= 0 or args.laps_per_mission < 1:
+        parser.error("--sim-minutes and --window-s must be positive, --laps-per-mission >= 1")
+
+    def stop(signum: int, _frame: FrameType | None) -> None:
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, stop)
+    quiet = args.json
+
+    def show(w: Window) -> None:
+        if not quiet:
+            print(_row(w), flush=True)
+
+    with tempfile.TemporaryDirectory(prefix="asr-soak-") as tmp:
+        workdir = args.workdir or Path(tmp)
+        workdir.mkdir(parents=True, exist_ok=True)
+        if not quiet:
+            print(HEADER, flush=True)
+        try:
+            soak, facts = run(
+                workdir,
+                args.sim_minutes,
+                args.window_s,
+                args.laps_per_mission,
+                not args.no_rrd,
+                show,
+            )
+        except (SoakError, TimeoutError) as err:
+            print(f"soak failed: {err}", file=sys.stderr)
+            for log in ("autopilot.log", "sitl.log"):
+                lines = (workdir / log).read_text(encoding="utf-8", errors="replace").splitlines()
+                print(f"--- last lines of {log}:", *lines[-15:], sep="\n", file=sys.stderr)
+            return 1
+        except KeyboardInterrupt:
+            return 130
+    report = {
+        "sim_minutes": args.sim_minutes,
+        "window_s": args.window_s,
+        **facts,
+        "missions_started": soak.missions_started,
+        "missions_completed": soak.missions_completed,
+        "summary": summary(soak.windows, soak.laps, args.warmup_windows),
+        "windows": [asdict(w) for w in soak.windows],
+        "laps": [{**asdict(lap), "clean": lap.clean} for lap in soak.laps],
+    }
+    if args.json:
+        print(json.dumps(report, allow_nan=True))
+        return 0
+    print()
+    print(f"{'mission':>7} {'lap':>4} {'end min':>8} {'XTE RMS m':>10} {'max m':>7}")
+    for lap in soak.laps:
+        flag = "" if lap.clean else "  (approach)"
+        print(
+            f"{lap.mission:7d} {lap.lap:4d} {lap.end_sim_s / 60.0:8.1f} "
+            f"{lap.xte_rms_m:10.4f} {lap.xte_max_m:7.3f}{flag}"
+        )
+    print()
+    for key, value in report["summary"].items():
+        print(f"{key}: {value:.4g}" if isinstance(value, float) else f"{key}: {value}")
+    print(
+        f"missions: {soak.missions_completed} completed of {soak.missions_started}; "
+        f"wall {facts['wall_s']:.0f} s; autopilot exit {facts['autopilot_exit']}"
+        + (f"; recording {facts['rrd_mib']:.1f} MiB" if "rrd_mib" in facts else "")
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
