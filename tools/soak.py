@@ -12,8 +12,7 @@ files, ``--rrd`` recording unless ``--no-rrd``) and a
 rectangle about home (LOCAL_NED waypoints, the paper's Gazebo corners) whose last item
 is a DO_JUMP back to the second corner, so one mission flies ``K`` laps without
 stopping; selects MISSION and arms; and every time "Mission complete" comes, uploads
-the mission again (its depth alternating between 0 and 0.5 m, which the planar MPC
-does not fly) and sends MAV_CMD_MISSION_START, until the vehicle's clock (ATTITUDE
+the same mission again and sends MAV_CMD_MISSION_START, until the vehicle's clock (ATTITUDE
 time_boot_ms) has run ``N`` simulated minutes.
 
 Every ``S`` simulated seconds it samples the autopilot's resident memory (VmRSS of
@@ -380,11 +379,8 @@ def run(
                 if progress is not None:
                     progress(window)
             if soak.complete and soak.sim_s < end_s:
-                # Alternate the depth: re-uploading the identical mission after it ended
-                # does not restart it (the node keeps the ended run of equal items), nor
-                # does MISSION_START while in MISSION.
-                depth_m = 0.5 * (soak.missions_started % 2)
-                client.upload(rectangle_mission(laps_per_mission, depth_m))
+                # The same mission again: an accepted upload is flown anew.
+                client.upload(rectangle_mission(laps_per_mission))
                 soak.begin_mission()
                 client.start()
         facts: dict[str, Any] = {"wall_s": time.monotonic() - wall0}

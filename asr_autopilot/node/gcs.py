@@ -63,6 +63,10 @@ class Vehicle(Protocol):
     def set_mission_current(self, seq: int) -> bool:
         """Make item ``seq`` the current one; False if the mission has no such item."""
 
+    def begin_mission(self, first_item: int) -> bool:
+        """MAV_CMD_MISSION_START, MISSION selected: fly from ``first_item`` (0: go on, or
+        start an ended mission from its start); False if there is no such item."""
+
     def message(self, name: str) -> Message | None:
         """The current value of a telemetry message (None: not available yet)."""
 
@@ -177,8 +181,22 @@ class GcsProtocol:
         mode = Mode.from_custom_mode(int(custom)) if math.isfinite(custom) else None
         return self._select(mode)
 
-    def _mission_start(self, _p: dict[str, float]) -> tuple[int, list[Message]]:
-        return self._select(Mode.MISSION)
+    def _mission_start(self, p: dict[str, float]) -> tuple[int, list[Message]]:
+        """param1 first item (0: from where it is, or from the start once it has ended);
+        param2 last item: only 0 (to the end) is supported."""
+        first, last = p["p1"], p["p2"]
+        if not (math.isfinite(first) and first == int(first) and first >= 0) or last != 0:
+            return int(MavResult.DENIED), [
+                telemetry.statustext(
+                    Severity.WARNING, "Mission start: only param1 first item, param2 0"
+                )
+            ]
+        result, messages = self._select(Mode.MISSION)
+        if result == int(MavResult.ACCEPTED) and not self.vehicle.begin_mission(int(first)):
+            return int(MavResult.DENIED), [
+                telemetry.statustext(Severity.WARNING, f"Mission start: no item {first:g}")
+            ]
+        return result, messages
 
     def _set_mission_current(self, p: dict[str, float]) -> tuple[int, list[Message]]:
         seq = p["p1"]

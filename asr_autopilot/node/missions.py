@@ -75,6 +75,7 @@ class Missions:
         self.dt_s = dt_s
         self.runner: MissionRunner | None = None
         self._version = self.server.version
+        self._uploads = self.server.counters["uploads"]
         self._next_current_s = 0.0
         self.pending: list[Message] = []
         """Messages produced on vehicle time (events), sent with the step's telemetry."""
@@ -110,6 +111,20 @@ class Missions:
     def start(self) -> None:
         """MISSION (re)starts from the current item at the next step."""
         self.runner = None
+
+    def begin(self, first_item: int) -> bool:
+        """MAV_CMD_MISSION_START (once MISSION is selected): fly from ``first_item``;
+        with 0, go on from the current item, or, once the mission has ended, start it
+        again from its first item. False if there is no such item."""
+        if first_item > 0:
+            return self.set_current(first_item)
+        if self.runner is not None and self.runner.ended:
+            first = 1 if skips_home_item(self.server.items, self.settings) else 0
+            if self.server.items and first < len(self.server.items):
+                self.server.set_current(first)
+                self.pending += self._changed()
+            self.runner = None
+        return True
 
     def reference(
         self,
@@ -190,8 +205,10 @@ class Missions:
         if self.server.version == self._version:
             return []
         self._version = self.server.version
-        if self.runner is not None and self.runner.items != self.server.items:
-            self.runner = None  # a new mission: MISSION flies it from its start
+        uploads = self.server.counters["uploads"]
+        if uploads != self._uploads:  # a mission uploaded (the same one too): flown anew
+            self._uploads = uploads
+            self.runner = None
         return [self._current_message()]
 
     def _current_message(self) -> Message:

@@ -511,6 +511,10 @@ class Node:
         """A mission with something to fly is in force: MISSION can be selected."""
         return self.missions.available()
 
+    def begin_mission(self, first_item: int) -> bool:
+        """MAV_CMD_MISSION_START (see :meth:`Missions.begin`)."""
+        return self.missions.begin(first_item)
+
     def set_mission_current(self, seq: int) -> bool:
         """MAV_CMD_DO_SET_MISSION_CURRENT; a running MISSION goes on from ``seq``."""
         return self.missions.set_current(seq)
