@@ -143,6 +143,26 @@ def test_a_float_mission_item_upload_is_stored_as_the_integers() -> None:
 
 
 @pytest.mark.parametrize(
+    ("frame", "x", "y", "result"),
+    [
+        (Frame.LOCAL_NED, math.nan, 1.0, Result.INVALID_PARAM5_X),
+        (Frame.LOCAL_NED, 1.0, math.inf, Result.INVALID_PARAM6_Y),
+        (Frame.GLOBAL_RELATIVE_ALT, math.nan, 8.5, Result.INVALID_PARAM5_X),
+        (Frame.LOCAL_NED, 3e5, 1.0, Result.INVALID_PARAM5_X),  # 3e9 > int32 once scaled
+    ],
+)
+def test_a_float_mission_item_position_int32_cannot_carry_is_refused(
+    frame: Frame, x: float, y: float, result: Result
+) -> None:
+    """NaN once became 2**31 - 1: in LOCAL_NED a waypoint 214 km away, accepted."""
+    v = Vehicle()
+    v.send("MISSION_COUNT", count=1, mission_type=0)
+    f = fields(wp(0)) | {"x": x, "y": y, "frame": frame}
+    assert acks(v.send("MISSION_ITEM", **f)) == [result]
+    assert v.server.items == []
+
+
+@pytest.mark.parametrize(
     ("bad", "result", "words"),
     [
         ({"command": 31000}, Result.UNSUPPORTED, "command 31000"),

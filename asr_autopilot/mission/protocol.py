@@ -39,6 +39,7 @@ from typing import Any
 
 from asr_autopilot.mission.items import (
     GLOBAL_FRAMES,
+    INT32_MAX,
     MAX_ITEMS,
     Frame,
     MissionItem,
@@ -384,7 +385,9 @@ def _int_scale(frame: int) -> float:
 
 def _scaled(value: float, scale: float) -> int:
     if not math.isfinite(value):
-        return 2**31 - 1  # out of range: check_item refuses it as an invalid position
+        # Beyond MISSION_ITEM_INT's int32, so check_item refuses it (INVALID_PARAM5_X /
+        # PARAM6_Y) in every frame; 2**31 - 1 passed as a LOCAL_NED point 214 km away.
+        return INT32_MAX + 1
     return round(value * scale)
 
 
