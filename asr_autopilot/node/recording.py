@@ -60,6 +60,12 @@ from pathlib import Path
 
 import numpy as np
 import numpy.typing as npt
+
+# Rerun warns at every start that a file written without its footer is slower to read at
+# random (the footer is left out on purpose, see above); its other warnings stay, and
+# a RUST_LOG of the user's own wins. Read by Rerun when it is imported.
+os.environ.setdefault("RUST_LOG", "warn,re_log_encoding::rrd::file_sink=error")
+
 import rerun as rr
 import rerun.blueprint as rrb
 
