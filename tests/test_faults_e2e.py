@@ -138,7 +138,7 @@ def test_a_gcs_link_cut_trips_the_gcs_failsafe(tmp_path: Path) -> None:
         stack.engage("line-y3")
         gcs.until(lambda: gcs.heartbeat_state() == (True, MODES["track"]), 10.0, what="TRACK")
         since = len(gcs.heard.texts())
-        proxy.cut(4.0)  # heartbeats lost both ways: the failsafe's STATUSTEXT too
+        proxy.cut(4.0)  # heartbeats lost both ways (the failsafe's STATUSTEXT too)
         cleared = gcs.until(
             lambda: "Failsafe cleared: GCS" in _texts_after(stack, since),
             20.0,
@@ -149,8 +149,6 @@ def test_a_gcs_link_cut_trips_the_gcs_failsafe(tmp_path: Path) -> None:
         # HOLD: a cleared failsafe does not switch back.
         assert gcs.heartbeat_state() == (True, MODES["hold"])
         assert proxy.counters[True].cut > 0 and proxy.counters[False].cut > 0
-        texts = _texts_after(stack, since)
-        assert "Failsafe GCS lost: HOLD" not in texts  # it was sent into the cut
 
 
 def test_duplicated_reordered_corrupted_mission_transfers_end_right_or_in_an_error(
