@@ -6,6 +6,7 @@ error."""
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 import numpy as np
@@ -34,6 +35,16 @@ def _track_rectangle(stack: Stack) -> None:
     )
 
 
+def _wait_both(a: Stack, b: Stack, timeout_s: float) -> None:
+    """Until both SITLs' --duration has ended, both ground stations listening and
+    sending their heartbeats (one left silent would trip its GCS failsafe: HOLD)."""
+    deadline = time.monotonic() + timeout_s
+    while a.sitl.poll() is None or b.sitl.poll() is None:
+        assert time.monotonic() < deadline, "the SITLs did not finish in time"
+        for stack in (a, b):
+            stack.gcs.until(lambda: False, 0.1, raise_on_timeout=False)
+
+
 def test_a_lossy_late_vehicle_link_still_tracks_the_rectangle(tmp_path: Path) -> None:
     """10 % of the datagrams lost and 100 ms of delay, each way, on the vehicle link.
 
@@ -49,8 +60,7 @@ def test_a_lossy_late_vehicle_link_still_tracks_the_rectangle(tmp_path: Path) ->
     ):
         _track_rectangle(clean)
         _track_rectangle(bad)
-        clean.wait_sitl(timeout_s=SETTLE_S + LAP_S + 60.0)
-        bad.wait_sitl(timeout_s=60.0)
+        _wait_both(clean, bad, timeout_s=SETTLE_S + LAP_S + 60.0)
         assert bad.vehicle_proxy is not None
         counters = bad.vehicle_proxy.counters
         lost = [
@@ -63,7 +73,8 @@ def test_a_lossy_late_vehicle_link_still_tracks_the_rectangle(tmp_path: Path) ->
         lap = ts >= ts[-1] - LAP_S
         errors[name] = rms(xte[lap])
         t = read_truth(stack.truth)
-        assert np.ptp(t["north_m"]) > 3.5 and np.ptp(t["east_m"]) > 3.5  # it went round
+        spans = (np.ptp(t["north_m"]), np.ptp(t["east_m"]))
+        assert spans[0] > 3.5 and spans[1] > 3.5, (name, spans, stack.gcs.heard.texts())
     print(f"rectangle RMS: clean {errors['clean']:.3f} m, faulty {errors['faulty']:.3f} m")
     print(f"datagrams lost to and from the SITL: {lost[0]:.3f}, {lost[1]:.3f}")
     assert all(0.05 < share < 0.15 for share in lost), lost  # the faults were injected
