@@ -27,7 +27,7 @@ SIM_MINUTES = float(os.environ.get("ASR_SOAK_SIM_MINUTES", "12"))
 WINDOW_S = 30.0
 LAPS_PER_MISSION = 3
 RSS_GROWTH_MAX_MIB = 2.0
-"""After the first minute the autopilot's RSS settles within a few hundred KiB (0.3 MiB
+"""After the first minute the autopilot's RSS settles within about a MiB (0.3-1.1 MiB
 over 30 simulated minutes measured); the recording's footer manifest, the one growth
 found, added 0.45 MiB per simulated minute (5 MiB over this run), far beyond it."""
 CPU_RATIO_MAX = 1.5
