@@ -452,26 +452,39 @@ def test_hostile_sensor_messages_never_crash_the_node_or_leave_the_pwm_range(
         assert r.checked["overrides"] >= 60
 
 
-def test_a_sample_stamped_an_hour_ahead_is_a_clock_jump_not_an_hour_to_predict() -> None:
+def test_one_sample_stamped_an_hour_ahead_is_dropped_and_a_confirmed_jump_is_taken() -> None:
     """Given a flying node, when one ATTITUDE is stamped an hour ahead (a corrupt or
-    hostile time_boot_ms), then the EKF does not integrate an hour (72000 RK4 substeps,
-    seconds of CPU, a covariance that trips the position failsafe), the telemetry
-    streams and MISSION_CURRENT go on once the clock is back, and TRACK flies on."""
+    hostile time_boot_ms), then the node drops it (counted): no control step at the
+    bogus time, no frame lost, TRACK flies on. When the board's clock really jumps (two
+    stamps in a row), the node goes on from there and the EKF restarts its clock instead
+    of integrating an hour (72000 RK4 substeps, seconds of CPU, a covariance that trips
+    the position failsafe); the telemetry streams and MISSION_CURRENT go on once the
+    clock is back."""
     with rig() as r:
         r.fly()
         sigma = r.node.nav.nav_state().position_sigma_m
+        overrides = r.checked["overrides"]
         jump = Hostile("ATTITUDE", {**_attitude(), "time_boot_ms": round((r.t_s + 3600) * 1e3)})
-        start = time.perf_counter()
         r.frame(jump.at(0.0))
+        assert r.node.implausible_stamps == 1 and r.node.nav.counters.time_jumps == 0
+        for _ in range(40):
+            r.frame()
+        assert r.checked["overrides"] >= overrides + 41  # every frame's step ran
+        # The clock jumps for real: two messages in a row an hour ahead.
+        ahead = round((r.t_s + 3600) * 1e3)
+        first = Hostile("ATTITUDE", {**_attitude(), "time_boot_ms": ahead}).at(0.0)
+        second = Hostile("ATTITUDE", {**_attitude(), "time_boot_ms": ahead + 20}).at(0.0)
+        start = time.perf_counter()
+        r.frame(first + second)
         took_s = time.perf_counter() - start
         assert took_s < 1.0, f"a frame took {took_s:.1f} s"
-        assert r.node.nav.counters.time_jumps == 1
+        assert r.node.implausible_stamps == 2 and r.node.nav.counters.time_jumps == 1
         overrides, sent = r.checked["overrides"], len(r.gcs.sent)
         for _ in range(40):
             r.frame()
-        # One frame is lost to the clock going back an hour, which the node takes for
-        # a reboot of the board.
-        assert r.checked["overrides"] >= overrides + 39
+        # Frames are lost to the clock going back an hour, which the node takes for a
+        # reboot of the board; then it flies on.
+        assert r.checked["overrides"] >= overrides + 38
         names = [n for n, _ in r.gcs.sent[sent:]]
         assert names.count("attitude") >= 15, names  # 10 Hz for 2 s
         assert names.count("sys_status") >= 1 and names.count("mission_current") >= 1, names

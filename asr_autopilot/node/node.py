@@ -57,6 +57,9 @@ SPIN_S = 0.002
 STALL_PERIOD_S = 0.1
 #: A TIMESYNC stamp further than this from the sensors' clock is not the vehicle's clock.
 TIMESYNC_PLAUSIBLE_S = 0.5
+#: A stamp further ahead of the vehicle clock than this is believed only when the next
+#: stamped message confirms it, s (one corrupt or forged time_boot_ms is one message).
+STAMP_JUMP_S = 10.0
 #: Wall time after a TIMESYNC request during which the vehicle counts as in lockstep.
 LOCKSTEP_RECENT_S = 0.5
 MAV_CMD_SET_MESSAGE_INTERVAL = 511
@@ -141,6 +144,9 @@ class Node:
         self.gcs_heard_s: float | None = None
         self.steps = 0
         self.ignored_vehicle = 0
+        self.implausible_stamps = 0
+        """Vehicle messages dropped for a stamp far ahead that the next did not confirm."""
+        self._jump_to_s: float | None = None
         self._controlling = (Mode.STANDBY, False)  # (mode, armed) of the last step
         self._next_heartbeat_s = -math.inf
         self._next_stall_s = -math.inf
@@ -284,6 +290,9 @@ class Node:
             return
         stamp = self._stamp(msg)
         if stamp is not None and math.isfinite(stamp):
+            if not self._plausible(stamp):
+                self.implausible_stamps += 1
+                return
             self._run_due(stamp, inclusive=False)
             self._report()  # before this message changes what the telemetry shows
             self.vehicle_t_s = (
@@ -295,6 +304,21 @@ class Node:
                 self.ignored_vehicle += 1
             return
         handler(msg)
+
+    def _plausible(self, stamp_s: float) -> bool:
+        """Whether to believe a message's stamp: one more than STAMP_JUMP_S ahead of the
+        vehicle clock is believed only if the next stamped message is near it too (a
+        board whose clock jumped, or a link back after a long cut, goes on from there;
+        one corrupt or forged stamp does not). Time going back is a reboot: believed."""
+        ahead = stamp_s - self.vehicle_t_s
+        if not math.isfinite(self.vehicle_t_s) or ahead <= STAMP_JUMP_S:
+            self._jump_to_s = None
+            return True
+        if self._jump_to_s is not None and abs(stamp_s - self._jump_to_s) <= STAMP_JUMP_S:
+            self._jump_to_s = None
+            return True
+        self._jump_to_s = stamp_s
+        return False
 
     @staticmethod
     def _stamp(msg: Incoming) -> float | None:
