@@ -128,6 +128,9 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(
         level=args.log_level.upper(), format="asr-autopilot: %(levelname)s: %(message)s"
     )
+    # pymavlink logs each signing stream it meets ("new stream") and each refusal at
+    # INFO; the refusals are reported, counted by type, by the node itself.
+    logging.getLogger("pymavlink").setLevel(logging.WARNING)
     log = logging.getLogger("asr_autopilot")
     try:
         config = load_autopilot(args.config or config_dir() / "autopilot.toml")
