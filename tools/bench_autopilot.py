@@ -41,14 +41,13 @@ import math
 import os
 import resource
 import signal
-import subprocess
 import sys
 import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import FrameType
-from typing import Any, TextIO
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -60,6 +59,7 @@ from asr_autopilot.links import free_udp_port
 from asr_autopilot.mavlink_io import Incoming
 from asr_autopilot.metrics import CONVERGED_M, cross_track_m
 from asr_autopilot.node.settings import AutopilotConfig, load_autopilot
+from asr_autopilot.processes import ProcessGroup, cpu_ticks, stop
 from asr_autopilot.scenarios import SCENARIO_NAMES, make_scenario
 from sitl.settings import load_profile, load_sitl
 from sitl.truth import read_truth
@@ -91,20 +91,12 @@ class BenchError(RuntimeError):
     """A run did not get as far as the measurement."""
 
 
-def _cpu_ticks(pid: int) -> int:
-    """utime + stime of ``pid`` (every thread), in clock ticks."""
-    stat = Path(f"/proc/{pid}/stat").read_text(encoding="ascii")
-    rest = stat[stat.rindex(")") + 2 :].split()  # fields from 3 (state) on
-    return int(rest[11]) + int(rest[12])  # fields 14 and 15
-
-
 class Stack:
     """asr-sitl, asr-autopilot and a ground station; always torn down by :meth:`close`."""
 
     def __init__(self, workdir: Path, sitl_args: list[str], log_name: str) -> None:
         self.workdir = workdir
-        self.procs: list[subprocess.Popen[bytes]] = []
-        self.logs: list[TextIO] = []
+        self.procs = ProcessGroup()
         gcs_port = free_udp_port()
         self.gs = GroundStation(f"udpin:127.0.0.1:{gcs_port}")
         sitl_port = free_udp_port()  # the ground station holds gcs_port: no collision
@@ -112,7 +104,7 @@ class Stack:
         self.sitl_log = workdir / f"{log_name}.sitl.log"
         self.ap_log = workdir / f"{log_name}.autopilot.log"
         try:
-            self.sitl = self._start(
+            self.sitl = self.procs.start(
                 [
                     sys.executable,
                     "-m",
@@ -125,7 +117,7 @@ class Stack:
                 ],
                 self.sitl_log,
             )
-            self.autopilot = self._start(
+            self.autopilot = self.procs.start(
                 [
                     sys.executable,
                     "-m",
@@ -146,13 +138,6 @@ class Stack:
         except BaseException:
             self.close()
             raise
-
-    def _start(self, cmd: list[str], log: Path) -> subprocess.Popen[bytes]:
-        out = log.open("w", encoding="utf-8")
-        self.logs.append(out)
-        proc = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT)
-        self.procs.append(proc)
-        return proc
 
     def check_alive(self) -> None:
         for proc, name in ((self.sitl, "asr-sitl"), (self.autopilot, "asr-autopilot")):
@@ -213,27 +198,10 @@ class Stack:
         return geodetic_to_ned(lat, lon, sitl_home[0], sitl_home[1])
 
     def stop_autopilot(self) -> int | None:
-        if self.autopilot.poll() is None:
-            self.autopilot.terminate()
-            try:
-                self.autopilot.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                self.autopilot.kill()
-                self.autopilot.wait(timeout=10)
-        return self.autopilot.returncode
+        return stop(self.autopilot)
 
     def close(self) -> None:
-        for proc in self.procs:
-            if proc.poll() is None:
-                proc.terminate()
-        for proc in self.procs:
-            try:
-                proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait(timeout=10)
-        for log in self.logs:
-            log.close()
+        self.procs.close()
         self.gs.close()
 
 
@@ -308,7 +276,7 @@ def _lockstep_run(
     try:
         wall_track, t_track, record.arm_attempts = stack.connect_and_track(path_name)
         record.track_vehicle_s = t_track
-        ap_ticks0 = _cpu_ticks(stack.autopilot.pid)
+        ap_ticks0 = cpu_ticks(stack.autopilot.pid)
         self0 = resource.getrusage(resource.RUSAGE_SELF)
         if t_track + track_s > duration:
             raise BenchError(
@@ -318,7 +286,7 @@ def _lockstep_run(
         ended = stack.wait_sitl_exit(timeout_s=duration + 60.0)
         wall_exit = time.monotonic()
         self1 = resource.getrusage(resource.RUSAGE_SELF)
-        ap_ticks1 = _cpu_ticks(stack.autopilot.pid)
+        ap_ticks1 = cpu_ticks(stack.autopilot.pid)
         record.details["sitl_ended_by_duration"] = ended
         record.details["sitl_exit_status"] = stack.sitl.returncode
         profile = load_profile("pool")
@@ -426,11 +394,11 @@ def bench_realtime(workdir: Path, seed: int, record: RunRecord) -> dict[str, Any
     try:
         _, record.track_vehicle_s, record.arm_attempts = stack.connect_and_track("rectangle")
         tick = os.sysconf("SC_CLK_TCK")
-        ap0, sitl0 = _cpu_ticks(stack.autopilot.pid), _cpu_ticks(stack.sitl.pid)
+        ap0, sitl0 = cpu_ticks(stack.autopilot.pid), cpu_ticks(stack.sitl.pid)
         w0 = time.monotonic()
         stack.gs.spin(CPU_WINDOW_S)  # the measurement window itself
         stack.check_alive()
-        ap1, sitl1 = _cpu_ticks(stack.autopilot.pid), _cpu_ticks(stack.sitl.pid)
+        ap1, sitl1 = cpu_ticks(stack.autopilot.pid), cpu_ticks(stack.sitl.pid)
         wall = time.monotonic() - w0
         # The rest of the ~20 s of TRACK, so the run ends as it would have.
         stack.gs.spin(max(0.0, REALTIME_RUN_S - CPU_WINDOW_S))

@@ -39,10 +39,8 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import signal
 import statistics
-import subprocess
 import sys
 import tempfile
 import time
@@ -50,13 +48,14 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from types import FrameType
-from typing import Any, TextIO
+from typing import Any
 
 from asr_autopilot.groundstation import GroundStation
 from asr_autopilot.links import free_udp_port
 from asr_autopilot.mavlink_io import Incoming
 from asr_autopilot.mission.client import MissionClient
 from asr_autopilot.mission.items import Command, Frame, MissionItem
+from asr_autopilot.processes import ProcessGroup, cpu_s, rss_kib
 
 RECTANGLE_M = ((2.0, 2.0), (-2.0, 2.0), (-2.0, -2.0), (2.0, -2.0), (2.0, 2.0))
 """Corners (north, east) m about home: the paper's Gazebo rectangle, closed."""
@@ -66,31 +65,15 @@ KEEP = {"HEARTBEAT", "COMMAND_ACK", "STATUSTEXT", "PARAM_VALUE"}
 """Message types the ground station keeps (the rest is folded into the figures)."""
 STALL_WALL_S = 60.0
 """Wall time without the vehicle's clock advancing after which the run is failed."""
-CLK_TCK = os.sysconf("SC_CLK_TCK")
 
 
 class SoakError(RuntimeError):
     """The run could not go on (a process died, the vehicle stopped)."""
 
 
-def rss_kib(pid: int) -> int:
-    """Resident memory of ``pid`` (VmRSS), KiB."""
-    for line in Path(f"/proc/{pid}/status").read_text(encoding="ascii").splitlines():
-        if line.startswith("VmRSS:"):
-            return int(line.split()[1])
-    raise SoakError(f"no VmRSS for pid {pid}")
-
-
-def cpu_s(pid: int) -> float:
-    """utime + stime of ``pid`` (every thread), s."""
-    stat = Path(f"/proc/{pid}/stat").read_text(encoding="ascii")
-    rest = stat[stat.rindex(")") + 2 :].split()  # fields from 3 (state) on
-    return (int(rest[11]) + int(rest[12])) / CLK_TCK  # fields 14 and 15
-
-
-def rectangle_mission(laps: int, depth_m: float = 0.0) -> list[MissionItem]:
-    """The rectangle as LOCAL_NED waypoints, flown ``laps`` times (DO_JUMP to corner 2),
-    at ``depth_m`` (carried, not flown: the MPC is planar)."""
+def rectangle_mission(laps: int) -> list[MissionItem]:
+    """The rectangle as LOCAL_NED waypoints at the surface, flown ``laps`` times (DO_JUMP
+    to corner 2)."""
     items = [
         MissionItem(
             seq=i,
@@ -98,7 +81,6 @@ def rectangle_mission(laps: int, depth_m: float = 0.0) -> list[MissionItem]:
             command=Command.NAV_WAYPOINT,
             x=round(north * 1e4),
             y=round(east * 1e4),
-            z=depth_m,
         )
         for i, (north, east) in enumerate(RECTANGLE_M)
     ]
@@ -260,14 +242,13 @@ class Stack:
     """asr-sitl, asr-autopilot and a ground station; always torn down by :meth:`close`."""
 
     def __init__(self, workdir: Path, duration_s: float, rrd: bool) -> None:
-        self.procs: list[subprocess.Popen[bytes]] = []
-        self.logs: list[TextIO] = []
+        self.procs = ProcessGroup(stop_timeout_s=15.0)
         gcs_port = free_udp_port()
         self.gs = GroundStation(f"udpin:127.0.0.1:{gcs_port}")
         sitl_port = free_udp_port()  # the ground station holds gcs_port: no collision
         self.rrd = workdir / "soak.rrd" if rrd else None
         try:
-            self.sitl = self._start(
+            self.sitl = self.procs.start(
                 [
                     sys.executable,
                     "-m",
@@ -280,7 +261,7 @@ class Stack:
                 ],
                 workdir / "sitl.log",
             )
-            self.autopilot = self._start(
+            self.autopilot = self.procs.start(
                 [
                     sys.executable,
                     "-m",
@@ -301,13 +282,6 @@ class Stack:
             self.close()
             raise
 
-    def _start(self, cmd: list[str], log: Path) -> subprocess.Popen[bytes]:
-        out = log.open("w", encoding="utf-8")
-        self.logs.append(out)
-        proc = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT)
-        self.procs.append(proc)
-        return proc
-
     def check_alive(self) -> None:
         for proc, name in ((self.sitl, "asr-sitl"), (self.autopilot, "asr-autopilot")):
             if proc.poll() is not None:
@@ -315,17 +289,7 @@ class Stack:
 
     def close(self) -> None:
         self.gs.close()
-        for proc in reversed(self.procs):
-            if proc.poll() is None:
-                proc.terminate()
-        for proc in self.procs:
-            try:
-                proc.wait(timeout=15)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait(timeout=10)
-        for out in self.logs:
-            out.close()
+        self.procs.close()
 
 
 def _accepted(stack: Stack, ask: Callable[[], int]) -> Callable[[], bool]:
@@ -440,7 +404,7 @@ def main(argv: list[str] | None = None) -> int:
                 not args.no_rrd,
                 show,
             )
-        except (SoakError, TimeoutError) as err:
+        except (SoakError, TimeoutError, OSError) as err:
             print(f"soak failed: {err}", file=sys.stderr)
             for log in ("autopilot.log", "sitl.log"):
                 lines = (workdir / log).read_text(encoding="utf-8", errors="replace").splitlines()

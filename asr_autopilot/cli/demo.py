@@ -31,6 +31,7 @@ from asr_autopilot.groundstation import GroundStation
 from asr_autopilot.links import free_udp_port
 from asr_autopilot.mission.client import MissionClient, MissionProtocolError
 from asr_autopilot.mission.items import Command, Frame, MissionItem
+from asr_autopilot.processes import ProcessGroup
 from asr_autopilot.trajectory import Path as RefPath
 from asr_autopilot.truth_file import read_truth
 
@@ -94,27 +95,14 @@ def _processes(
     *cmds: list[str], log_dir: Path, label: str
 ) -> Iterator[list[subprocess.Popen[bytes]]]:
     """Start ``cmds`` (stderr to log files); always stop them on the way out."""
-    procs: list[subprocess.Popen[bytes]] = []
-    logs = []
+    group = ProcessGroup()
     try:
         for cmd in cmds:
             name = cmd[2] if cmd[1] == "-m" else Path(cmd[0]).name  # sitl.cli, ...
-            log = (log_dir / f"{name}-{label}.log").open("wb")
-            logs.append(log)
-            procs.append(subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=log))
-        yield procs
+            group.start(cmd, log_dir / f"{name}-{label}.log", stdout=False)
+        yield group.procs
     finally:
-        for proc in reversed(procs):
-            if proc.poll() is None:
-                proc.terminate()
-        for proc in procs:
-            try:
-                proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait(timeout=10)
-        for log in logs:
-            log.close()
+        group.close()
 
 
 def _mission(scenario: DemoScenario, home: tuple[float, float]) -> list[MissionItem]:
