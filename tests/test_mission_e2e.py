@@ -10,6 +10,8 @@ import select
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -168,6 +170,49 @@ def test_the_mission_survives_a_restart(tmp_path: Path) -> None:
         assert same(client(stack).download(), ardupilot_style())
 
 
+class MavProxyConsole:
+    """A running MAVProxy, driven through its console."""
+
+    def __init__(self, proc: subprocess.Popen[str]) -> None:
+        self.proc = proc
+
+    def say(self, command: str, answer: str, timeout_s: float = 30.0) -> list[str]:
+        """Type ``command``; its output lines up to the first containing ``answer``."""
+        assert self.proc.stdin is not None
+        self.proc.stdin.write(command + "\n")
+        self.proc.stdin.flush()
+        return _read_until(self.proc, answer, timeout_s)
+
+
+@contextmanager
+def mavproxy(
+    tmp_path: Path, port: int, modules: str = "wp,cmdlong,param"
+) -> Iterator[MavProxyConsole]:
+    """MAVProxy listening on udpin:127.0.0.1:``port`` with ``modules``, once it has
+    detected vehicle 1:1; killed on the way out."""
+    proc = subprocess.Popen(
+        [
+            str(Path(sys.executable).parent / "mavproxy.py"),
+            f"--master=udpin:127.0.0.1:{port}",
+            f"--state-basedir={tmp_path}",
+            f"--default-modules={modules}",
+        ],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        cwd=tmp_path,
+    )
+    try:
+        _read_until(proc, "Detected vehicle 1:1", 30.0)
+        yield MavProxyConsole(proc)
+    finally:
+        proc.kill()  # its threads outlive SIGTERM; nothing of it is needed any more
+        proc.wait(timeout=10)
+        if proc.stdout is not None:
+            proc.stdout.close()
+
+
 def _read_until(proc: subprocess.Popen[str], want: str, timeout_s: float) -> list[str]:
     """MAVProxy's output lines up to the first containing ``want`` (deadline in wall time)."""
     assert proc.stdout is not None
@@ -198,34 +243,12 @@ def test_mavproxy_loads_and_saves_a_waypoint_file_against_the_autopilot(tmp_path
         encoding="utf-8",
     )
     saved = tmp_path / "saved.waypoints"
-    with running_stack(tmp_path, ["--duration", "120"], ["--gcs", f"udpout:127.0.0.1:{mp_port}"]):
-        mavproxy = subprocess.Popen(
-            [
-                str(Path(sys.executable).parent / "mavproxy.py"),
-                f"--master=udpin:127.0.0.1:{mp_port}",
-                f"--state-basedir={tmp_path}",
-                "--default-modules=wp,cmdlong,param",
-            ],
-            stdin=subprocess.PIPE,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT,
-            text=True,
-            cwd=tmp_path,
-        )
-        try:
-            assert mavproxy.stdin is not None
-            _read_until(mavproxy, "Detected vehicle 1:1", 30.0)
-            mavproxy.stdin.write(f"wp load {plan}\n")
-            mavproxy.stdin.flush()
-            _read_until(mavproxy, "Got MISSION_ACK: TYPE_MISSION: ACCEPTED", 30.0)
-            mavproxy.stdin.write(f"wp save {saved}\n")
-            mavproxy.stdin.flush()
-            _read_until(mavproxy, f"Saved 4 waypoints to {saved}", 30.0)
-        finally:
-            mavproxy.kill()  # its threads outlive SIGTERM; nothing of it is needed any more
-            mavproxy.wait(timeout=10)
-            if mavproxy.stdout is not None:
-                mavproxy.stdout.close()
+    with (
+        running_stack(tmp_path, ["--duration", "120"], ["--gcs", f"udpout:127.0.0.1:{mp_port}"]),
+        mavproxy(tmp_path, mp_port) as console,
+    ):
+        console.say(f"wp load {plan}", "Got MISSION_ACK: TYPE_MISSION: ACCEPTED")
+        console.say(f"wp save {saved}", f"Saved 4 waypoints to {saved}")
     loaded = read_mission(plan).items
     assert same(MissionStore(tmp_path / "mission.json").load(), loaded)
     assert same(read_mission(saved).items, loaded)

@@ -11,7 +11,7 @@ import sys
 from pathlib import Path
 
 from autopilot_harness import Stack, key_file, running_stack
-from test_mission_e2e import _read_until, px4_style, same
+from test_mission_e2e import mavproxy, px4_style, same
 from test_signing import PASSPHRASE, framer, param_set
 
 from asr_autopilot.groundstation import MODES
@@ -212,36 +212,14 @@ def test_mavproxy_with_the_same_passphrase_uploads_a_mission(tmp_path: Path) -> 
     mp_port = free_udp_port()
     plan = tmp_path / "two.waypoints"
     write_mission(plan, px4_style())
-    with running_stack(
-        tmp_path, ["--duration", "300"], ["--gcs", f"udpout:127.0.0.1:{mp_port}"], gcs_key=key
+    with (
+        running_stack(
+            tmp_path, ["--duration", "300"], ["--gcs", f"udpout:127.0.0.1:{mp_port}"], gcs_key=key
+        ),
+        mavproxy(tmp_path, mp_port, "wp,cmdlong,param,signing") as console,
     ):
-        mavproxy = subprocess.Popen(
-            [
-                str(Path(sys.executable).parent / "mavproxy.py"),
-                f"--master=udpin:127.0.0.1:{mp_port}",
-                f"--state-basedir={tmp_path}",
-                "--default-modules=wp,cmdlong,param,signing",
-            ],
-            stdin=subprocess.PIPE,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT,
-            text=True,
-            cwd=tmp_path,
-        )
-        try:
-            assert mavproxy.stdin is not None
-            _read_until(mavproxy, "Detected vehicle 1:1", 30.0)
-            mavproxy.stdin.write(f"signing key {PASSPHRASE}\n")
-            mavproxy.stdin.flush()
-            _read_until(mavproxy, "Setup signing key", 10.0)
-            mavproxy.stdin.write(f"wp load {plan}\n")
-            mavproxy.stdin.flush()
-            _read_until(mavproxy, "Got MISSION_ACK: TYPE_MISSION: ACCEPTED", 30.0)
-        finally:
-            mavproxy.kill()  # its threads outlive SIGTERM; nothing of it is needed any more
-            mavproxy.wait(timeout=10)
-            if mavproxy.stdout is not None:
-                mavproxy.stdout.close()
+        console.say(f"signing key {PASSPHRASE}", "Setup signing key", 10.0)
+        console.say(f"wp load {plan}", "Got MISSION_ACK: TYPE_MISSION: ACCEPTED")
     assert same(MissionStore(tmp_path / "mission.json").load(), px4_style())
 
 
