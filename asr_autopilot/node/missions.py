@@ -104,8 +104,11 @@ class Missions:
 
     def available(self) -> bool:
         """A mission with at least one item to fly is in force."""
-        items = self.server.items
-        return len(items) > (1 if skips_home_item(items, self.settings) else 0)
+        return len(self.server.items) > self._first_item()
+
+    def _first_item(self) -> int:
+        """The first item flown: 1 when item 0 is the uploaded home, else 0."""
+        return 1 if skips_home_item(self.server.items, self.settings) else 0
 
     # -------------------------------------------------------------- flying
     def start(self) -> None:
@@ -119,9 +122,8 @@ class Missions:
         if first_item > 0:
             return self.set_current(first_item)
         if self.runner is not None and self.runner.ended:
-            first = 1 if skips_home_item(self.server.items, self.settings) else 0
-            if self.server.items and first < len(self.server.items):
-                self.server.set_current(first)
+            if self.available():
+                self.server.set_current(self._first_item())
                 self.pending += self._changed()
             self.runner = None
         return True
