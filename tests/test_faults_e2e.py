@@ -42,7 +42,7 @@ def _wait_both(a: Stack, b: Stack, timeout_s: float) -> None:
     while a.sitl.poll() is None or b.sitl.poll() is None:
         assert time.monotonic() < deadline, "the SITLs did not finish in time"
         for stack in (a, b):
-            stack.gcs.until(lambda: False, 0.1, raise_on_timeout=False)
+            stack.gcs.spin(0.1)
 
 
 def test_a_lossy_late_vehicle_link_still_tracks_the_rectangle(tmp_path: Path) -> None:
