@@ -56,7 +56,6 @@ from asr_autopilot.mission.items import (
     check_mission,
     item_fields,
 )
-from asr_autopilot.node import telemetry
 from asr_autopilot.node.node import Node
 from asr_autopilot.node.parameters import make_store
 from asr_autopilot.node.settings import AutopilotConfig, HomeSettings, load_autopilot
@@ -152,18 +151,7 @@ def sensor_frame(t_s: float, k: int) -> list[Incoming]:
             "temperature": 0,
         },
     )
-    out += wire(
-        "ATTITUDE",
-        {
-            "time_boot_ms": ms,
-            "roll": 0.0,
-            "pitch": 0.0,
-            "yaw": 0.0,
-            "rollspeed": 0.0,
-            "pitchspeed": 0.0,
-            "yawspeed": 0.0,
-        },
-    )
+    out += wire("ATTITUDE", {**_attitude(), "time_boot_ms": ms})
     if k % 2 == 0:
         out += wire("GPS_RAW_INT", clean_fix(t_s))
         out += wire(
@@ -490,16 +478,6 @@ def test_one_sample_stamped_an_hour_ahead_is_dropped_and_a_confirmed_jump_is_tak
         assert names.count("sys_status") >= 1 and names.count("mission_current") >= 1, names
         assert r.node.supervisor.mode is Mode.TRACK
         assert r.node.nav.nav_state().position_sigma_m < 2.0 * sigma + 0.05
-
-
-def test_servo_output_raw_wraps_its_uint32_time_instead_of_failing_to_encode() -> None:
-    """SERVO_OUTPUT_RAW.time_usec is a uint32: after 71.6 min of vehicle time (or one
-    stamp 49 days ahead) the telemetry must wrap it, not raise struct.error and end the
-    process."""
-    for t_s in (4294.0, 4295.0, 3.7e6):
-        name, fields = telemetry.servo_output_raw(t_s, CHANNELS, [1500] * len(CHANNELS))
-        (msg,) = wire(name.upper(), fields)
-        assert msg.fields["time_usec"] == round(t_s * 1e6) % 2**32
 
 
 def _attitude() -> dict[str, Any]:

@@ -98,10 +98,13 @@ def test_missions_for_minutes_keep_memory_flat_cpu_steady_and_tracking_good(
     assert s["xte_worst_rms_m"] < XTE_WORST_M, s
 
 
-@pytest.mark.parametrize("t_s", [2**32 / 1e6 - 0.01, 2**32 / 1e6 + 0.01, 8 * 3600.0])
+@pytest.mark.parametrize(
+    "t_s", [4294.0, 2**32 / 1e6 - 0.01, 2**32 / 1e6 + 0.01, 4295.0, 8 * 3600.0, 3.7e6]
+)
 def test_servo_output_raw_packs_however_long_the_flight(t_s: float) -> None:
-    """SERVO_OUTPUT_RAW's time_usec is a uint32: the soak found the autopilot dying with a
-    struct.error at 71.6 simulated minutes (2**32 us) before it was wrapped."""
+    """SERVO_OUTPUT_RAW's time_usec is a uint32: the soak and the fuzzing found the
+    autopilot dying with a struct.error at 71.6 simulated minutes (2**32 us), or at one
+    stamp 43 days ahead, before it was wrapped."""
     mav = mavlink.MAVLink(None)
     _name, fields = telemetry.servo_output_raw(t_s, [1, 2, 3, 4], [1500, 1600, 1400, 1500])
     sitl_fields = encode.servo_output_raw(t_s, {1: 1500, 2: 1600})
