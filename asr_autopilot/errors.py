@@ -35,3 +35,13 @@ class SettingError(AsrError, ValueError):
         self.key = key
         self.problem = problem
         super().__init__(f"{key}: {problem}")
+
+
+class UsageError(AsrError, ValueError):
+    """A function or command called with an argument outside what it takes (a negative
+    timeout, an unknown scenario name): the caller's mistake, said in one line."""
+
+
+class FormatError(AsrError, ValueError):
+    """Data not of its format: a number out of range for its MAVLink field, a state or
+    truth file whose contents are not what was written."""

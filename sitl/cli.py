@@ -8,10 +8,10 @@ import sys
 from pathlib import Path
 from types import FrameType
 
-from asr_autopilot.config import config_dir
 from asr_autopilot.errors import AsrError
-from asr_autopilot.mavlink_io import MavlinkEndpoint
-from asr_autopilot.signing import load_key
+from asr_autopilot.io.mavlink_io import MavlinkEndpoint
+from asr_autopilot.io.signing import load_key
+from asr_autopilot.settings.config import config_dir
 from sitl.server import SitlServer
 from sitl.settings import load_profile, load_sitl
 from sitl.truth import TruthWriter

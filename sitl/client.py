@@ -9,12 +9,11 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Sequence
 
-from asr_autopilot.mavlink_io import Inbox, MavlinkEndpoint
+from asr_autopilot.errors import AsrError
+from asr_autopilot.io.mavlink_io import Inbox, MavlinkEndpoint
+from asr_autopilot.mavlink_numbers import MavAutopilot, MavState, MavType
 
 UINT16_MAX = 65535
-MAV_TYPE_GCS = 6
-MAV_AUTOPILOT_INVALID = 8
-MAV_STATE_ACTIVE = 4
 
 
 def override_fields(target_system: int, pulses_us: Sequence[int]) -> dict[str, int]:
@@ -28,6 +27,10 @@ def override_fields(target_system: int, pulses_us: Sequence[int]) -> dict[str, i
 
 Received = Inbox
 """Messages the client kept, by type, in arrival order."""
+
+
+class SitlGoneError(AsrError, RuntimeError):
+    """The SITL stopped answering the lockstep."""
 
 
 class SitlClient:
@@ -46,11 +49,11 @@ class SitlClient:
         """Send a HEARTBEAT so the SITL learns where we are."""
         self.link.send(
             "heartbeat",
-            type=MAV_TYPE_GCS,
-            autopilot=MAV_AUTOPILOT_INVALID,
+            type=MavType.GCS,
+            autopilot=MavAutopilot.INVALID,
             base_mode=0,
             custom_mode=0,
-            system_status=MAV_STATE_ACTIVE,
+            system_status=MavState.ACTIVE,
         )
 
     def connect(self, timeout_s: float = 30.0) -> Received:
@@ -102,7 +105,7 @@ class SitlClient:
                 raise TimeoutError(f"no lockstep progress past {self.sim_time_ns / 1e9:.3f} s")
             if not self.link.wait(0.5, spin_s=0.002):
                 if not self.alive():
-                    raise RuntimeError("the SITL is gone")
+                    raise SitlGoneError("the SITL is gone")
                 self.hello()  # the SITL may not know us yet
                 continue
             for msg in self.link.receive():

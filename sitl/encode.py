@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from asr_autopilot.mavlink_numbers import MavAutopilot, MavState, MavType, SysStatusSensor
 from sitl.plant import PlantState
 from sitl.sensors import (
     AttitudeReading,
@@ -21,12 +22,16 @@ from sitl.sensors import (
 )
 
 G0_MPS2 = 9.80665
-MAV_TYPE_SUBMARINE = 12
-MAV_AUTOPILOT_GENERIC = 0
-MAV_STATE_ACTIVE = 4
-#: MAV_SYS_STATUS_SENSOR bits the simulated board has: 3D gyro, accel, mag, absolute
-#: pressure, GPS, motor outputs, battery.
-SENSORS_PRESENT = 0x1 | 0x2 | 0x4 | 0x8 | 0x20 | 0x8000 | 0x2000000
+#: The SYS_STATUS sensor bits of what the simulated board has.
+SENSORS_PRESENT = int(
+    SysStatusSensor.SENSOR_3D_GYRO
+    | SysStatusSensor.SENSOR_3D_ACCEL
+    | SysStatusSensor.SENSOR_3D_MAG
+    | SysStatusSensor.SENSOR_ABSOLUTE_PRESSURE
+    | SysStatusSensor.SENSOR_GPS
+    | SysStatusSensor.SENSOR_MOTOR_OUTPUTS
+    | SysStatusSensor.SENSOR_BATTERY
+)
 
 Fields = dict[str, Any]
 
@@ -52,11 +57,11 @@ def time_usec(t_s: float) -> int:
 def heartbeat() -> Fields:
     """HEARTBEAT of the I/O board."""
     return {
-        "type": MAV_TYPE_SUBMARINE,
-        "autopilot": MAV_AUTOPILOT_GENERIC,
+        "type": MavType.SUBMARINE,
+        "autopilot": MavAutopilot.GENERIC,
         "base_mode": 0,
         "custom_mode": 0,
-        "system_status": MAV_STATE_ACTIVE,
+        "system_status": MavState.ACTIVE,
     }
 
 

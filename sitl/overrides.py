@@ -19,8 +19,9 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
+from asr_autopilot.mavlink_numbers import RC_OVERRIDE_CHANNELS
+
 UINT16_MAX = 65535
-N_CHANNELS = 18
 
 
 @dataclass
@@ -57,7 +58,7 @@ class RcOverrides:
         self.plausible_min_us = plausible_min_us
         self.plausible_max_us = plausible_max_us
         self.timeout_s = timeout_s
-        self._value: list[int | None] = [None] * N_CHANNELS  # None = no override
+        self._value: list[int | None] = [None] * RC_OVERRIDE_CHANNELS  # None = no override
         self._last_s: float | None = None
         self.stats = OverrideStats()
 
@@ -68,7 +69,7 @@ class RcOverrides:
             self.stats.wrong_target += 1
             return False
         changed = False
-        for ch in range(1, N_CHANNELS + 1):
+        for ch in range(1, RC_OVERRIDE_CHANNELS + 1):
             raw = fields.get(f"chan{ch}_raw")
             if raw is None:
                 continue
@@ -100,7 +101,7 @@ class RcOverrides:
             return False
         self._last_s = None
         had_any = any(v is not None for v in self._value)
-        self._value = [None] * N_CHANNELS
+        self._value = [None] * RC_OVERRIDE_CHANNELS
         if had_any:
             self.stats.timeouts += 1
         return had_any

@@ -36,7 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from asr_autopilot.allocation import effectiveness_matrix
+from asr_autopilot.control.allocation import effectiveness_matrix
 from asr_autopilot.errors import DimensionError
 from sitl.settings import SitlConfig
 

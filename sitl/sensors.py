@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from asr_autopilot.angles import wrap_pi
+from asr_autopilot.errors import UsageError
 from sitl.plant import PlantState
 from sitl.settings import BatterySettings, SensorProfile
 
@@ -244,7 +245,7 @@ class SensorSuite:
         """
         del state  # the battery does not depend on where the robot is
         if not dt_s >= 0.0:
-            raise ValueError(f"dt_s must be >= 0, got {dt_s}")
+            raise UsageError(f"dt_s must be >= 0, got {dt_s}")
         b = self.battery_settings
         current = b.idle_current_a + b.amps_per_newton * abs(total_abs_thrust_n)
         self._used_ah += current * dt_s / 3600.0

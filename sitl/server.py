@@ -28,7 +28,8 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from asr_autopilot.mavlink_io import Incoming, MavlinkEndpoint
+from asr_autopilot.io.mavlink_io import Incoming, MavlinkEndpoint
+from asr_autopilot.mavlink_numbers import MavCmd, MavResult, MessageId, Severity
 from sitl import encode
 from sitl.overrides import RcOverrides
 from sitl.plant import Plant, PlantState
@@ -36,24 +37,19 @@ from sitl.sensors import SensorSuite
 from sitl.settings import SensorProfile, SitlConfig
 from sitl.truth import TruthWriter
 
-MAV_CMD_SET_MESSAGE_INTERVAL = 511
-MAV_CMD_REQUEST_MESSAGE = 512
-MAV_RESULT_ACCEPTED = 0
-MAV_RESULT_DENIED = 2
-MAV_RESULT_UNSUPPORTED = 3
-MAV_SEVERITY_WARNING = 4
-MAV_SEVERITY_INFO = 6
-
 #: MAVLink message id of each stream the board sends.
 STREAM_IDS = {
-    "heartbeat": 0,
-    "sys_status": 1,
-    "gps_raw_int": 24,
-    "scaled_imu": 26,
-    "scaled_pressure": 29,
-    "attitude": 30,
-    "servo_output_raw": 36,
-    "sim_state": 108,
+    name: int(MessageId[name.upper()])
+    for name in (
+        "heartbeat",
+        "sys_status",
+        "gps_raw_int",
+        "scaled_imu",
+        "scaled_pressure",
+        "attitude",
+        "servo_output_raw",
+        "sim_state",
+    )
 }
 STREAM_BY_ID = {sid: name for name, sid in STREAM_IDS.items()}
 #: One message to send: its pymavlink name and keyword fields.
@@ -130,8 +126,8 @@ class SitlServer:
             "sim_state": self._truth,
         }
         self._commands: dict[int, Callable[[dict[str, Any]], int]] = {
-            MAV_CMD_SET_MESSAGE_INTERVAL: self._message_interval,
-            MAV_CMD_REQUEST_MESSAGE: self._request_message,
+            MavCmd.SET_MESSAGE_INTERVAL: self._message_interval,
+            MavCmd.REQUEST_MESSAGE: self._request_message,
         }
         self._handlers: dict[str, Callable[[Incoming], None]] = {
             "RC_CHANNELS_OVERRIDE": self._on_override,
@@ -207,12 +203,12 @@ class SitlServer:
             self._pace(1.0, should_stop)
             if self._echoed_ns is not None and self._echoed_ns > self._unlocked_at_ns:
                 self._locked = True
-                self._status(MAV_SEVERITY_INFO, "SITL: lockstep peer back, locked")
+                self._status(Severity.INFO, "SITL: lockstep peer back, locked")
 
     def _step(self) -> None:
         now = self.t_s
         if self.overrides.expire(now):
-            self._status(MAV_SEVERITY_WARNING, "SITL: RC override timeout, thrusters neutral")
+            self._status(Severity.WARNING, "SITL: RC override timeout, thrusters neutral")
         self.plant.step(self.overrides.pulses_us(self.channels))
         self.steps += 1
         if self.truth is not None:
@@ -249,7 +245,7 @@ class SitlServer:
                 self._locked = False
                 # Only an echo newer than any seen so far means the peer is back.
                 self._unlocked_at_ns = self._echoed_ns if self._echoed_ns is not None else -1
-                self._status(MAV_SEVERITY_WARNING, "SITL: lockstep peer silent, free-running")
+                self._status(Severity.WARNING, "SITL: lockstep peer silent, free-running")
                 return False
             self.link.wait(min(remaining, 0.2), spin_s=LOCKSTEP_SPIN_S)
         return False
@@ -332,7 +328,7 @@ class SitlServer:
             self._reported = counts
             bad, foreign, target, pwm, cmd, sig = counts
             self._status(
-                MAV_SEVERITY_WARNING,
+                Severity.WARNING,
                 f"SITL drop bad={bad} src={foreign} tgt={target} pwm={pwm} cmd={cmd} sig={sig}",
             )
 
@@ -364,8 +360,8 @@ class SitlServer:
             return
         command = int(f.get("command", -1))
         handler = self._commands.get(command)
-        result = MAV_RESULT_UNSUPPORTED if handler is None else handler(f)
-        if result != MAV_RESULT_ACCEPTED:
+        result = MavResult.UNSUPPORTED if handler is None else handler(f)
+        if result != MavResult.ACCEPTED:
             self._ignored += 1
         self.link.send(
             "command_ack",
@@ -387,9 +383,9 @@ class SitlServer:
         """MAV_CMD_REQUEST_MESSAGE: param1 is the message id, sent once now."""
         name = self._stream_name(f.get("param1"))
         if name is None:
-            return MAV_RESULT_UNSUPPORTED
+            return MavResult.UNSUPPORTED
         self._emit(name)
-        return MAV_RESULT_ACCEPTED
+        return MavResult.ACCEPTED
 
     def _message_interval(self, f: dict[str, Any]) -> int:
         """MAV_CMD_SET_MESSAGE_INTERVAL: param1 message id, param2 interval in us."""
@@ -398,9 +394,9 @@ class SitlServer:
     def _set_interval(self, msg_id: Any, interval_us: Any) -> int:
         name = self._stream_name(msg_id)
         if name is None:
-            return MAV_RESULT_UNSUPPORTED
+            return MavResult.UNSUPPORTED
         if not isinstance(interval_us, (int, float)) or not math.isfinite(interval_us):
-            return MAV_RESULT_DENIED
+            return MavResult.DENIED
         if interval_us == -1:
             self.intervals[name] = 0
         elif interval_us == 0:
@@ -408,5 +404,5 @@ class SitlServer:
         elif interval_us > 0:
             self.intervals[name] = max(1, round(interval_us * 1e-6 * self.rate_hz))
         else:
-            return MAV_RESULT_DENIED
-        return MAV_RESULT_ACCEPTED
+            return MavResult.DENIED
+        return MavResult.ACCEPTED

@@ -9,7 +9,7 @@ Two kinds of file:
   positioning system that works under water; ``gps``: open water, GPS only at the
   surface), loaded by :func:`load_profile` into a :class:`SensorProfile`.
 
-Every setting carries its unit, meaning and range (:func:`asr_autopilot.schema.param`);
+Every setting carries its unit, meaning and range (:func:`asr_autopilot.settings.schema.param`);
 an unknown key, a wrong type or a value out of range is a
 :class:`~asr_autopilot.errors.ConfigError` naming the file, the key and the range.
 """
@@ -21,7 +21,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from asr_autopilot.config import (
+from asr_autopilot.errors import ConfigError, SettingError
+from asr_autopilot.settings.config import (
     VehicleConfig,
     check_keys,
     config_dir,
@@ -29,8 +30,7 @@ from asr_autopilot.config import (
     read_toml,
     vehicle_file,
 )
-from asr_autopilot.errors import ConfigError, SettingError
-from asr_autopilot.schema import from_table, param
+from asr_autopilot.settings.schema import from_table, param
 
 #: Sensor profiles shipped in ``config/sensors/``, by name.
 SHIPPED_PROFILES = ("pool", "gps")

@@ -16,7 +16,8 @@ from typing import TextIO
 import numpy as np
 import numpy.typing as npt
 
-from asr_autopilot.truth_file import read_truth
+from asr_autopilot.errors import FormatError
+from asr_autopilot.io.truth_file import read_truth
 
 __all__ = ["TruthWriter", "read_truth"]
 
@@ -29,7 +30,7 @@ class TruthWriter:
         self.columns = tuple(columns)
         suffix = self.path.suffix.lower()
         if suffix not in (".csv", ".npz"):
-            raise ValueError(f"truth file {self.path}: want a .csv or .npz name")
+            raise FormatError(f"truth file {self.path}: want a .csv or .npz name")
         self._csv: TextIO | None = None
         self._rows: list[tuple[float, ...]] = []
         if suffix == ".npz":
@@ -47,7 +48,7 @@ class TruthWriter:
     def write(self, row: Sequence[float]) -> None:
         """Record one physics step."""
         if len(row) != len(self.columns):
-            raise ValueError(f"truth row has {len(row)} values for {len(self.columns)} columns")
+            raise FormatError(f"truth row has {len(row)} values for {len(self.columns)} columns")
         if self._csv is not None:
             self._csv.write(",".join(repr(float(v)) for v in row) + "\n")
         else:

@@ -6,7 +6,7 @@
 Every case starts three things on 127.0.0.1 only: ``asr-sitl`` (pool sensor profile,
 config/sitl.toml: sensor noise and plant/model mismatch on) with ``--truth``, the
 ``asr-autopilot`` process (config/autopilot.toml, a throw-away ``--params`` file) and a
-:class:`~asr_autopilot.groundstation.GroundStation`. The ground station waits for the
+:class:`~asr_autopilot.gcs.groundstation.GroundStation`. The ground station waits for the
 autopilot's HEARTBEAT, sets TRK_PATH, retries arming every 0.5 s wall until it is
 accepted (the EKF has converged), switches to TRACK and listens until the SITL's
 ``--duration`` ends. The metrics come from the SITL's truth file: the true position in
@@ -52,15 +52,16 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from asr_autopilot.config import config_dir
+from asr_autopilot.errors import AsrError
+from asr_autopilot.gcs.groundstation import GroundStation
 from asr_autopilot.geodesy import geodetic_to_ned
-from asr_autopilot.groundstation import GroundStation
-from asr_autopilot.links import free_udp_port
-from asr_autopilot.mavlink_io import Incoming
-from asr_autopilot.metrics import CONVERGED_M, cross_track_m
-from asr_autopilot.node.settings import AutopilotConfig, load_autopilot
-from asr_autopilot.processes import ProcessGroup, cpu_ticks, stop
-from asr_autopilot.scenarios import SCENARIO_NAMES, make_scenario
+from asr_autopilot.guidance.scenarios import SCENARIO_NAMES, make_scenario
+from asr_autopilot.io.links import free_udp_port
+from asr_autopilot.io.mavlink_io import Incoming
+from asr_autopilot.settings.autopilot import AutopilotConfig, load_autopilot
+from asr_autopilot.settings.config import config_dir
+from asr_autopilot.sim.metrics import CONVERGED_M, cross_track_m
+from asr_autopilot.sim.processes import ProcessGroup, cpu_ticks, stop
 from sitl.settings import load_profile, load_sitl
 from sitl.truth import read_truth
 
@@ -87,7 +88,7 @@ KEEP = frozenset(
 )
 
 
-class BenchError(RuntimeError):
+class BenchError(AsrError, RuntimeError):
     """A run did not get as far as the measurement."""
 
 

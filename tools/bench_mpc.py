@@ -35,10 +35,11 @@ import numpy.typing as npt
 import osqp
 import scipy.sparse as sp
 
-from asr_autopilot.config import ControllerConfig, load_controller, preset_path
-from asr_autopilot.model import ModelParams, discretise, rk4_step
-from asr_autopilot.mpc import IncrementalMpc, MpcSettings
-from asr_autopilot.scenarios import make_scenario
+from asr_autopilot.control.model import ModelParams, discretise, rk4_step
+from asr_autopilot.control.mpc import IncrementalMpc, MpcSettings
+from asr_autopilot.errors import AsrError
+from asr_autopilot.guidance.scenarios import make_scenario
+from asr_autopilot.settings.config import ControllerConfig, load_controller, preset_path
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -46,6 +47,10 @@ FloatArray = npt.NDArray[np.float64]
 #: eps = 1e-6 one warm-started and one cold-started solve differ by up to 1.7e-3 N
 #: (0.04% of the 4 N bound); solved to 1e-10 they agree to 1e-8 N (``--eps 1e-10``).
 AGREEMENT_N = 5e-3
+
+
+class BaselineError(AsrError, RuntimeError):
+    """The textbook baseline's solve failed (the benchmark has no result)."""
 
 
 class TextbookMpc:
@@ -166,7 +171,7 @@ class TextbookMpc:
         )
         res = solver.solve(raise_error=False)
         if res.info.status_val != osqp.SolverStatus.OSQP_SOLVED:
-            raise RuntimeError(f"baseline did not solve: {res.info.status}")
+            raise BaselineError(f"baseline did not solve: {res.info.status}")
         tau: FloatArray = tau_prev + np.asarray(res.x[:nu])
         return tau
 

@@ -30,14 +30,14 @@ from pathlib import Path
 
 import numpy as np
 
-from asr_autopilot.config import config_dir
+from asr_autopilot.control.chain import ControlChain
 from asr_autopilot.estimation import NavState
-from asr_autopilot.node.control import ControlChain
-from asr_autopilot.node.guidance import Guidance
-from asr_autopilot.node.parameters import make_store
-from asr_autopilot.node.recording import Recording
-from asr_autopilot.node.settings import AutopilotConfig, load_autopilot
-from asr_autopilot.supervisor import Mode
+from asr_autopilot.guidance.targets import Guidance
+from asr_autopilot.io.recording import Recording
+from asr_autopilot.safety.supervisor import Mode
+from asr_autopilot.settings.autopilot import AutopilotConfig, load_autopilot
+from asr_autopilot.settings.config import config_dir
+from asr_autopilot.settings.param_table import make_store
 
 WARMUP = 20
 COV_NE_M2 = np.diag([0.04, 0.09])  # a plausible EKF position covariance, m^2

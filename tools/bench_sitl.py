@@ -18,7 +18,7 @@ import subprocess
 import sys
 import time
 
-from asr_autopilot.links import free_udp_port
+from asr_autopilot.io.links import free_udp_port
 from sitl.client import SitlClient
 
 

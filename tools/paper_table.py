@@ -3,7 +3,7 @@
 
     python tools/paper_table.py [--config FILE]
 
-Runs asr_autopilot.offline.simulate for every case with the given controller file
+Runs asr_autopilot.sim.offline.simulate for every case with the given controller file
 (default: the paper preset) and prints one Markdown table.
 """
 
@@ -12,9 +12,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from asr_autopilot.config import load_controller, preset_path
-from asr_autopilot.offline import simulate
-from asr_autopilot.scenarios import SCENARIO_NAMES, make_scenario
+from asr_autopilot.guidance.scenarios import SCENARIO_NAMES, make_scenario
+from asr_autopilot.settings.config import load_controller, preset_path
+from asr_autopilot.sim.offline import simulate
 
 COLUMNS = (
     ("converge_time_s", "converge s", "{:.2f}"),

@@ -8,7 +8,7 @@ autopilot's memory and CPU measured in windows of simulated time.
 It starts, on 127.0.0.1 only, ``asr-sitl --lockstep`` (pool profile, config/sitl.toml),
 ``asr-autopilot`` (config/autopilot.toml, throw-away ``--params`` and ``--mission``
 files, ``--rrd`` recording unless ``--no-rrd``) and a
-:class:`~asr_autopilot.groundstation.GroundStation`. The ground station uploads a 4 x 4 m
+:class:`~asr_autopilot.gcs.groundstation.GroundStation`. The ground station uploads a 4 x 4 m
 rectangle about home (LOCAL_NED waypoints, the paper's Gazebo corners) whose last item
 is a DO_JUMP back to the second corner, so one mission flies ``K`` laps without
 stopping; selects MISSION and arms; and every time "Mission complete" comes, uploads
@@ -50,12 +50,14 @@ from pathlib import Path
 from types import FrameType
 from typing import Any
 
-from asr_autopilot.groundstation import GroundStation
-from asr_autopilot.links import free_udp_port
-from asr_autopilot.mavlink_io import Incoming
-from asr_autopilot.mission.client import MissionClient
-from asr_autopilot.mission.items import Command, Frame, MissionItem
-from asr_autopilot.processes import ProcessGroup, cpu_s, rss_kib
+from asr_autopilot.errors import AsrError
+from asr_autopilot.gcs.groundstation import GroundStation
+from asr_autopilot.gcs.mission_client import MissionClient
+from asr_autopilot.io.links import free_udp_port
+from asr_autopilot.io.mavlink_io import Incoming
+from asr_autopilot.mavlink_numbers import MavFrame, MissionCommand
+from asr_autopilot.mission.items import MissionItem
+from asr_autopilot.sim.processes import ProcessGroup, cpu_s, rss_kib
 
 RECTANGLE_M = ((2.0, 2.0), (-2.0, 2.0), (-2.0, -2.0), (2.0, -2.0), (2.0, 2.0))
 """Corners (north, east) m about home: the paper's Gazebo rectangle, closed."""
@@ -67,7 +69,7 @@ STALL_WALL_S = 60.0
 """Wall time without the vehicle's clock advancing after which the run is failed."""
 
 
-class SoakError(RuntimeError):
+class SoakError(AsrError, RuntimeError):
     """The run could not go on (a process died, the vehicle stopped)."""
 
 
@@ -77,8 +79,8 @@ def rectangle_mission(laps: int) -> list[MissionItem]:
     items = [
         MissionItem(
             seq=i,
-            frame=Frame.LOCAL_NED,
-            command=Command.NAV_WAYPOINT,
+            frame=MavFrame.LOCAL_NED,
+            command=MissionCommand.NAV_WAYPOINT,
             x=round(north * 1e4),
             y=round(east * 1e4),
         )
@@ -86,8 +88,8 @@ def rectangle_mission(laps: int) -> list[MissionItem]:
     ]
     jump = MissionItem(
         seq=len(items),
-        frame=Frame.MISSION,
-        command=Command.DO_JUMP,
+        frame=MavFrame.MISSION,
+        command=MissionCommand.DO_JUMP,
         param1=1.0,
         param2=float(laps - 1),
     )

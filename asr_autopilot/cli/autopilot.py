@@ -11,16 +11,16 @@ from pathlib import Path
 from types import FrameType
 from typing import TYPE_CHECKING
 
-from asr_autopilot.config import config_dir
 from asr_autopilot.errors import AsrError
-from asr_autopilot.links import Link, LinkOpenError
+from asr_autopilot.io.links import Link, LinkOpenError
+from asr_autopilot.io.signing import load_key
 from asr_autopilot.node.node import Node
-from asr_autopilot.node.parameters import make_store
-from asr_autopilot.node.settings import AutopilotConfig, load_autopilot
-from asr_autopilot.signing import load_key
+from asr_autopilot.settings.autopilot import AutopilotConfig, load_autopilot
+from asr_autopilot.settings.config import config_dir
+from asr_autopilot.settings.param_table import make_store
 
 if TYPE_CHECKING:
-    from asr_autopilot.node.recording import Recording
+    from asr_autopilot.io.recording import Recording
 
 DEFAULT_GCS = "udpout:127.0.0.1:14550"
 """Where QGroundControl listens by default."""
@@ -202,7 +202,7 @@ def _recording(args: argparse.Namespace, config: AutopilotConfig) -> Recording |
     """The Rerun recording the flags ask for; None (rerun never imported) without them."""
     if args.rrd is None and args.rerun_connect is None:
         return None
-    from asr_autopilot.node.recording import DEFAULT_CONNECT_URL, Recording  # noqa: PLC0415
+    from asr_autopilot.io.recording import DEFAULT_CONNECT_URL, Recording  # noqa: PLC0415
 
     url = args.rerun_connect
     if url == RERUN_DEFAULT:

@@ -7,7 +7,7 @@ as real processes talking MAVLink over UDP on 127.0.0.1, uploads the mission thr
 the mission protocol, selects MISSION, arms, and waits for "Mission complete"; once
 with the fixed Q and once with the adaptive Q of eqs. 15-17. Then it writes into the
 output folder the truth files, the autopilot's Rerun recordings (``run-fixed.rrd``,
-``run-adaptive.rrd``), the paper-style figures (:mod:`asr_autopilot.figures`) and the metrics
+``run-adaptive.rrd``), the paper-style figures (:mod:`asr_autopilot.sim.figures`) and the metrics
 table, which it also prints. Processes it started are always stopped, also on Ctrl-C
 or a failure.
 """
@@ -25,15 +25,16 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from asr_autopilot.errors import AsrError
-from asr_autopilot.figures import Track, metrics, render, track_of
+from asr_autopilot.gcs.groundstation import GroundStation
+from asr_autopilot.gcs.mission_client import MissionClient, MissionProtocolError
 from asr_autopilot.geodesy import ned_to_geodetic
-from asr_autopilot.groundstation import GroundStation
-from asr_autopilot.links import free_udp_port
-from asr_autopilot.mission.client import MissionClient, MissionProtocolError
-from asr_autopilot.mission.items import Command, Frame, MissionItem
-from asr_autopilot.processes import ProcessGroup
-from asr_autopilot.trajectory import Path as RefPath
-from asr_autopilot.truth_file import read_truth
+from asr_autopilot.guidance.trajectory import Path as RefPath
+from asr_autopilot.io.links import free_udp_port
+from asr_autopilot.io.truth_file import read_truth
+from asr_autopilot.mavlink_numbers import MavFrame, MissionCommand
+from asr_autopilot.mission.items import MissionItem
+from asr_autopilot.sim.figures import Track, metrics, render, track_of
+from asr_autopilot.sim.processes import ProcessGroup
 
 #: Wall-clock limits, s.
 START_TIMEOUT_S = 30.0
@@ -112,8 +113,8 @@ def _mission(scenario: DemoScenario, home: tuple[float, float]) -> list[MissionI
         items.append(
             MissionItem(
                 seq=seq,
-                frame=Frame.GLOBAL_RELATIVE_ALT_INT,
-                command=Command.NAV_WAYPOINT,
+                frame=MavFrame.GLOBAL_RELATIVE_ALT_INT,
+                command=MissionCommand.NAV_WAYPOINT,
                 param1=hold,
                 param2=ACCEPTANCE_M,
                 x=int(lat * 1e7),

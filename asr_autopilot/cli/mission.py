@@ -7,23 +7,24 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
-from asr_autopilot.links import LinkOpenError
-from asr_autopilot.mission.client import (
+from asr_autopilot.errors import UsageError
+from asr_autopilot.gcs.mission_client import (
     DEFAULT_RETRIES,
     DEFAULT_TIMEOUT_S,
     DEFAULT_URL,
     MissionClient,
     MissionProtocolError,
 )
-from asr_autopilot.mission.files import (
+from asr_autopilot.gcs.mission_files import (
     MissionFileError,
     file_format,
     format_wpl,
     read_mission,
     write_mission,
 )
+from asr_autopilot.io.links import LinkOpenError
+from asr_autopilot.io.signing import SigningKeyError, load_key
 from asr_autopilot.mission.items import MissionItem
-from asr_autopilot.signing import SigningKeyError, load_key
 
 PROG = "asr-mission"
 EXIT_OK = 0
@@ -88,7 +89,7 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-class _UsageError(ValueError):
+class _UsageError(UsageError):
     """A bad argument, reported as one line with exit status 2."""
 
 

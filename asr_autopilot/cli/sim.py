@@ -8,12 +8,12 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from asr_autopilot.config import load_controller, preset_path
-from asr_autopilot.errors import AsrError
-from asr_autopilot.metrics import format_table
-from asr_autopilot.offline import SimResult, simulate
-from asr_autopilot.scenarios import SCENARIO_NAMES, make_scenario
-from asr_autopilot.schema import to_table
+from asr_autopilot.errors import AsrError, UsageError
+from asr_autopilot.guidance.scenarios import SCENARIO_NAMES, make_scenario
+from asr_autopilot.settings.config import load_controller, preset_path
+from asr_autopilot.settings.schema import to_table
+from asr_autopilot.sim.metrics import format_table
+from asr_autopilot.sim.offline import SimResult, simulate
 
 #: Longest run asr-sim accepts (s of simulated time): 10 h, 720 000 control steps.
 MAX_DURATION_S = 36000.0
@@ -90,7 +90,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         config = load_controller(args.config or preset_path("paper"))
         if args.duration is not None and args.duration < config.mpc.dt_s:
-            raise ValueError(
+            raise UsageError(
                 f"--duration must be at least one control period, {config.mpc.dt_s:g} s"
             )
         config = config.with_adaptive(args.adaptive or config.adaptive.enabled)

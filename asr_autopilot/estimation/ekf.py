@@ -33,6 +33,7 @@ import numpy as np
 import scipy.stats
 
 from asr_autopilot.angles import wrap_pi
+from asr_autopilot.control.model import N_INPUT, ModelParams, dynamics, jacobians
 from asr_autopilot.errors import DimensionError
 from asr_autopilot.estimation.measurements import (
     ACCEPTED,
@@ -51,7 +52,6 @@ from asr_autopilot.estimation.measurements import (
     position_innovation,
 )
 from asr_autopilot.estimation.settings import EkfSettings
-from asr_autopilot.model import N_INPUT, ModelParams, dynamics, jacobians
 
 _I = EkfIndex
 _MODEL = slice(0, 5)  # [n, e, psi, u, r]: the model's state, eq. 8

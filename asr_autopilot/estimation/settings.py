@@ -1,6 +1,6 @@
 """Settings of the navigation EKF: process noise, initial covariance, gates, convergence.
 
-Each setting is declared with :func:`asr_autopilot.schema.param` (unit, range, meaning);
+Each setting is declared with :func:`asr_autopilot.settings.schema.param` (unit, range, meaning);
 the process noises are the spectral densities of the white noises of the model in
 :mod:`asr_autopilot.estimation.ekf`.
 
@@ -23,10 +23,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from asr_autopilot.control.model import SwayModel
 from asr_autopilot.errors import SettingError
 from asr_autopilot.estimation.measurements import N_EKF_STATE, EkfIndex, FloatArray
-from asr_autopilot.model import SwayModel
-from asr_autopilot.schema import param
+from asr_autopilot.settings.schema import param
 
 _I = EkfIndex
 

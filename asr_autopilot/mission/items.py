@@ -3,8 +3,7 @@
 A :class:`MissionItem` holds exactly the fields of MISSION_ITEM_INT (x, y as the
 integers the message carries: degrees * 1e7 in the global frames, metres * 1e4 in
 LOCAL_NED), so an upload and a download round-trip exact to the integer. The numeric
-values of the MAVLink enums are written out here (this module does not import
-pymavlink: only the I/O layer does); a test checks them against pymavlink's dialect.
+values of the MAVLink enums come from :mod:`asr_autopilot.mavlink_numbers`.
 
 :func:`check_item` says what is wrong with an item as the MAV_MISSION_RESULT a vehicle
 answers it with, and a sentence for the STATUSTEXT.
@@ -12,84 +11,39 @@ answers it with, and a sentence for the STATUSTEXT.
 
 from __future__ import annotations
 
-import enum
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from typing import Any
 
 from asr_autopilot.errors import AsrError
-
-
-class Frame(enum.IntEnum):
-    """MAV_FRAME values a mission may use."""
-
-    GLOBAL = 0
-    LOCAL_NED = 1
-    MISSION = 2
-    GLOBAL_RELATIVE_ALT = 3
-    GLOBAL_INT = 5
-    GLOBAL_RELATIVE_ALT_INT = 6
-
+from asr_autopilot.mavlink_numbers import MavFrame, MissionCommand, MissionResult, MissionType
 
 GLOBAL_FRAMES = frozenset(
-    {Frame.GLOBAL, Frame.GLOBAL_RELATIVE_ALT, Frame.GLOBAL_INT, Frame.GLOBAL_RELATIVE_ALT_INT}
+    {
+        MavFrame.GLOBAL,
+        MavFrame.GLOBAL_RELATIVE_ALT,
+        MavFrame.GLOBAL_INT,
+        MavFrame.GLOBAL_RELATIVE_ALT_INT,
+    }
 )
 #: Frames whose z is altitude above mean sea level (not above home): a home item uses one.
-ABSOLUTE_ALT_FRAMES = frozenset({Frame.GLOBAL, Frame.GLOBAL_INT})
-
-
-class Command(enum.IntEnum):
-    """MAV_CMD values the autopilot flies in a mission."""
-
-    NAV_WAYPOINT = 16
-    NAV_LOITER_TIME = 19
-    NAV_RETURN_TO_LAUNCH = 20
-    NAV_DELAY = 93
-    DO_JUMP = 177
-    DO_CHANGE_SPEED = 178
+ABSOLUTE_ALT_FRAMES = frozenset({MavFrame.GLOBAL, MavFrame.GLOBAL_INT})
 
 
 #: Commands that move the robot (they need a position frame, except RTL and DELAY).
 NAV_COMMANDS = frozenset(
-    {Command.NAV_WAYPOINT, Command.NAV_LOITER_TIME, Command.NAV_RETURN_TO_LAUNCH, Command.NAV_DELAY}
+    {
+        MissionCommand.NAV_WAYPOINT,
+        MissionCommand.NAV_LOITER_TIME,
+        MissionCommand.NAV_RETURN_TO_LAUNCH,
+        MissionCommand.NAV_DELAY,
+    }
 )
 #: Commands that take a position.
-POSITION_COMMANDS = frozenset({Command.NAV_WAYPOINT, Command.NAV_LOITER_TIME})
+POSITION_COMMANDS = frozenset({MissionCommand.NAV_WAYPOINT, MissionCommand.NAV_LOITER_TIME})
 
 
-class MissionType(enum.IntEnum):
-    """MAV_MISSION_TYPE."""
-
-    MISSION = 0
-    FENCE = 1
-    RALLY = 2
-    ALL = 255
-
-
-class Result(enum.IntEnum):
-    """MAV_MISSION_RESULT: the type field of MISSION_ACK."""
-
-    ACCEPTED = 0
-    ERROR = 1
-    UNSUPPORTED_FRAME = 2
-    UNSUPPORTED = 3
-    NO_SPACE = 4
-    INVALID = 5
-    INVALID_PARAM1 = 6
-    INVALID_PARAM2 = 7
-    INVALID_PARAM3 = 8
-    INVALID_PARAM4 = 9
-    INVALID_PARAM5_X = 10
-    INVALID_PARAM6_Y = 11
-    INVALID_PARAM7 = 12
-    INVALID_SEQUENCE = 13
-    DENIED = 14
-    OPERATION_CANCELLED = 15
-
-
-#: MAV_PROTOCOL_CAPABILITY_MISSION_INT.
-CAPABILITY_MISSION_INT = 4
 #: Most items a mission may hold (the store and the executor are sized by it).
 MAX_ITEMS = 1000
 #: Range of MISSION_ITEM_INT's x and y.
@@ -105,7 +59,7 @@ MAX_HOLD_S = 86400.0
 class MissionItemError(AsrError, ValueError):
     """An item the vehicle refuses, with the MAV_MISSION_RESULT that says why."""
 
-    def __init__(self, result: Result, seq: int, problem: str) -> None:
+    def __init__(self, result: MissionResult, seq: int, problem: str) -> None:
         super().__init__(f"mission item {seq}: {problem}")
         self.result = result
         self.seq = seq
@@ -195,31 +149,31 @@ def check_item(item: MissionItem) -> None:
     """
     seq = item.seq
     try:
-        command = Command(item.command)
+        command = MissionCommand(item.command)
     except ValueError:
         raise MissionItemError(
-            Result.UNSUPPORTED, seq, f"command {item.command} is not supported"
+            MissionResult.UNSUPPORTED, seq, f"command {item.command} is not supported"
         ) from None
     try:
-        frame = Frame(item.frame)
+        frame = MavFrame(item.frame)
     except ValueError:
         raise MissionItemError(
-            Result.UNSUPPORTED_FRAME, seq, f"frame {item.frame} is not supported"
+            MissionResult.UNSUPPORTED_FRAME, seq, f"frame {item.frame} is not supported"
         ) from None
     params = (item.param1, item.param2, item.param3, item.param4)
     for i, value in enumerate(params):
         if not _finite_or_nan(value):
             raise MissionItemError(
-                Result(Result.INVALID_PARAM1 + i), seq, f"param{i + 1} is {value}"
+                MissionResult(MissionResult.INVALID_PARAM1 + i), seq, f"param{i + 1} is {value}"
             )
     if not _finite_or_nan(item.z):
-        raise MissionItemError(Result.INVALID_PARAM7, seq, f"z is {item.z}")
+        raise MissionItemError(MissionResult.INVALID_PARAM7, seq, f"z is {item.z}")
     # x, y of a MISSION_ITEM (floats, scaled here) can exceed MISSION_ITEM_INT's int32:
     # such an item could never be sent back in a download.
     if not INT32_MIN <= item.x <= INT32_MAX:
-        raise MissionItemError(Result.INVALID_PARAM5_X, seq, f"x {item.x:g} beyond int32")
+        raise MissionItemError(MissionResult.INVALID_PARAM5_X, seq, f"x {item.x:g} beyond int32")
     if not INT32_MIN <= item.y <= INT32_MAX:
-        raise MissionItemError(Result.INVALID_PARAM6_Y, seq, f"y {item.y:g} beyond int32")
+        raise MissionItemError(MissionResult.INVALID_PARAM6_Y, seq, f"y {item.y:g} beyond int32")
     if command in POSITION_COMMANDS:
         _check_position(item, frame)
     _PARAM_CHECKS[command](item)
@@ -248,13 +202,15 @@ def _check_jump(item: MissionItem) -> None:
     seq = item.seq
     _check_range(item, 1, item.param1, 0.0, MAX_ITEMS - 1, "jump target (seq)", nan_ok=False)
     if item.param1 != int(item.param1):
-        raise MissionItemError(Result.INVALID_PARAM1, seq, "jump target must be a whole seq")
+        raise MissionItemError(MissionResult.INVALID_PARAM1, seq, "jump target must be a whole seq")
     repeats = item.param2
     if not (math.isfinite(repeats) and repeats == int(repeats)):
-        raise MissionItemError(Result.INVALID_PARAM2, seq, "jump repeats must be a whole number")
+        raise MissionItemError(
+            MissionResult.INVALID_PARAM2, seq, "jump repeats must be a whole number"
+        )
     if not 0 <= repeats <= MAX_JUMP_REPEATS:
         raise MissionItemError(
-            Result.INVALID_PARAM2,
+            MissionResult.INVALID_PARAM2,
             seq,
             f"jump repeats {repeats:g} outside [0, {MAX_JUMP_REPEATS}] (-1, for ever, "
             "is refused: repeats are bounded)",
@@ -266,28 +222,36 @@ def _no_params(item: MissionItem) -> None:
 
 
 _PARAM_CHECKS = {
-    Command.NAV_WAYPOINT: _check_waypoint,
-    Command.NAV_LOITER_TIME: _check_loiter,
-    Command.NAV_DELAY: _check_delay,
-    Command.NAV_RETURN_TO_LAUNCH: _no_params,
-    Command.DO_CHANGE_SPEED: _check_speed,
-    Command.DO_JUMP: _check_jump,
+    MissionCommand.NAV_WAYPOINT: _check_waypoint,
+    MissionCommand.NAV_LOITER_TIME: _check_loiter,
+    MissionCommand.NAV_DELAY: _check_delay,
+    MissionCommand.NAV_RETURN_TO_LAUNCH: _no_params,
+    MissionCommand.DO_CHANGE_SPEED: _check_speed,
+    MissionCommand.DO_JUMP: _check_jump,
 }
 
 
-def _check_position(item: MissionItem, frame: Frame) -> None:
+def _check_position(item: MissionItem, frame: MavFrame) -> None:
     seq = item.seq
-    if frame is Frame.MISSION:
+    if frame is MavFrame.MISSION:
         raise MissionItemError(
-            Result.UNSUPPORTED_FRAME, seq, f"{Command(item.command).name} needs a position frame"
+            MissionResult.UNSUPPORTED_FRAME,
+            seq,
+            f"{MissionCommand(item.command).name} needs a position frame",
         )
     if frame in GLOBAL_FRAMES:
         if not -900_000_000 <= item.x <= 900_000_000:
-            raise MissionItemError(Result.INVALID_PARAM5_X, seq, f"latitude {item.x * 1e-7} deg")
+            raise MissionItemError(
+                MissionResult.INVALID_PARAM5_X, seq, f"latitude {item.x * 1e-7} deg"
+            )
         if not -1_800_000_000 <= item.y <= 1_800_000_000:
-            raise MissionItemError(Result.INVALID_PARAM6_Y, seq, f"longitude {item.y * 1e-7} deg")
+            raise MissionItemError(
+                MissionResult.INVALID_PARAM6_Y, seq, f"longitude {item.y * 1e-7} deg"
+            )
         if item.x == 0 and item.y == 0:
-            raise MissionItemError(Result.INVALID_PARAM5_X, seq, "position 0, 0 (lat/lon not set)")
+            raise MissionItemError(
+                MissionResult.INVALID_PARAM5_X, seq, "position 0, 0 (lat/lon not set)"
+            )
 
 
 def _check_range(
@@ -297,7 +261,7 @@ def _check_range(
         return
     if not (math.isfinite(value) and lo <= value <= hi):
         raise MissionItemError(
-            Result(Result.INVALID_PARAM1 + index - 1),
+            MissionResult(MissionResult.INVALID_PARAM1 + index - 1),
             item.seq,
             f"param{index} {what} = {value:g}, want [{lo:g}, {hi:g}]",
         )
@@ -306,15 +270,19 @@ def _check_range(
 def check_mission(items: list[MissionItem]) -> None:
     """Check every item and the references between them (jump targets, seq order)."""
     if len(items) > MAX_ITEMS:
-        raise MissionItemError(Result.NO_SPACE, len(items) - 1, f"more than {MAX_ITEMS} items")
+        raise MissionItemError(
+            MissionResult.NO_SPACE, len(items) - 1, f"more than {MAX_ITEMS} items"
+        )
     for i, item in enumerate(items):
         if item.seq != i:
-            raise MissionItemError(Result.INVALID_SEQUENCE, item.seq, f"seq {item.seq} at {i}")
+            raise MissionItemError(
+                MissionResult.INVALID_SEQUENCE, item.seq, f"seq {item.seq} at {i}"
+            )
         check_item(item)
     for item in items:
-        if item.command == Command.DO_JUMP and int(item.param1) >= len(items):
+        if item.command == MissionCommand.DO_JUMP and int(item.param1) >= len(items):
             raise MissionItemError(
-                Result.INVALID_PARAM1,
+                MissionResult.INVALID_PARAM1,
                 item.seq,
                 f"jump target {int(item.param1)} beyond the last item {len(items) - 1}",
             )

@@ -37,21 +37,19 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+from asr_autopilot.errors import AsrError
+from asr_autopilot.mavlink_numbers import MavFrame, MissionResult, MissionType, Severity
 from asr_autopilot.mission.items import (
     GLOBAL_FRAMES,
     INT32_MAX,
     MAX_ITEMS,
-    Frame,
     MissionItem,
     MissionItemError,
-    MissionType,
-    Result,
     check_item,
     check_mission,
     item_fields,
     item_from_fields,
 )
-from asr_autopilot.supervisor import Severity
 
 Outgoing = tuple[str, dict[str, Any]]
 """(message name in lower case, fields): what the node encodes and sends."""
@@ -71,7 +69,7 @@ class Phase(enum.Enum):
     DOWNLOAD = "download"
 
 
-class MissionCommitError(RuntimeError):
+class MissionCommitError(AsrError, RuntimeError):
     """``commit`` could not store the new mission (the old one stays)."""
 
 
@@ -132,7 +130,7 @@ class MissionServer:
         self._end()
         self.counters["timeouts"] += 1
         return [
-            _ack(peer, Result.OPERATION_CANCELLED),
+            _ack(peer, MissionResult.OPERATION_CANCELLED),
             _text(Severity.WARNING, "Mission upload timed out; previous mission kept"),
         ]
 
@@ -153,16 +151,16 @@ class MissionServer:
     def _on_count(self, f: dict[str, Any], peer: Peer, now_s: float) -> list[Outgoing]:
         kind = int(f.get("mission_type", MissionType.MISSION))
         if kind != MissionType.MISSION:
-            return [_ack(peer, Result.UNSUPPORTED, kind), _unsupported_text(kind)]
+            return [_ack(peer, MissionResult.UNSUPPORTED, kind), _unsupported_text(kind)]
         if self._phase is not Phase.IDLE and self._peer != peer:
             return [
-                _ack(peer, Result.DENIED),
+                _ack(peer, MissionResult.DENIED),
                 _text(Severity.WARNING, "Mission busy: transfer in progress"),
             ]
         count = int(f.get("count", 0))
         if count > MAX_ITEMS:
             return [
-                _ack(peer, Result.NO_SPACE),
+                _ack(peer, MissionResult.NO_SPACE),
                 _text(Severity.WARNING, f"Mission refused: {count} items, at most {MAX_ITEMS}"),
             ]
         if count == 0:
@@ -181,7 +179,7 @@ class MissionServer:
         if not ours or int(f.get("mission_type", MissionType.MISSION)) != MissionType.MISSION:
             if self._phase is Phase.IDLE and self._done == (peer, int(f.get("seq", -1)) + 1):
                 # The last item again: our ACK was lost, the uploader is retrying it.
-                return [_ack(peer, Result.ACCEPTED)]
+                return [_ack(peer, MissionResult.ACCEPTED)]
             return []  # a late or stray item: no transfer of this peer to put it in
         seq = int(f.get("seq", -1))
         expected = len(self._received)
@@ -228,7 +226,7 @@ class MissionServer:
             self._commit(items)
         except (OSError, MissionCommitError) as err:
             return [
-                _ack(peer, Result.ERROR),
+                _ack(peer, MissionResult.ERROR),
                 _text(Severity.ERROR, f"Mission not stored ({err}); previous mission kept"),
             ]
         self.items = list(items)
@@ -236,7 +234,7 @@ class MissionServer:
         self.version += 1
         self.counters["uploads"] += 1
         self._done = (peer, len(items))
-        return [_ack(peer, Result.ACCEPTED)]
+        return [_ack(peer, MissionResult.ACCEPTED)]
 
     def _request(self, seq: int) -> Outgoing:
         assert self._peer is not None
@@ -249,10 +247,10 @@ class MissionServer:
     def _on_request_list(self, f: dict[str, Any], peer: Peer, now_s: float) -> list[Outgoing]:
         kind = int(f.get("mission_type", MissionType.MISSION))
         if kind != MissionType.MISSION:
-            return [_ack(peer, Result.UNSUPPORTED, kind), _unsupported_text(kind)]
+            return [_ack(peer, MissionResult.UNSUPPORTED, kind), _unsupported_text(kind)]
         if self._phase is not Phase.IDLE and self._peer != peer:
             return [
-                _ack(peer, Result.DENIED),
+                _ack(peer, MissionResult.DENIED),
                 _text(Severity.WARNING, "Mission busy: transfer in progress"),
             ]
         if self._phase is Phase.UPLOAD:
@@ -286,7 +284,7 @@ class MissionServer:
         seq = int(f.get("seq", -1))
         if not 0 <= seq < len(self.items):
             return [
-                _ack(peer, Result.INVALID_SEQUENCE),
+                _ack(peer, MissionResult.INVALID_SEQUENCE),
                 _text(Severity.WARNING, f"Mission has no item {seq}"),
             ]
         if self._phase is Phase.DOWNLOAD and self._peer == peer:
@@ -301,7 +299,7 @@ class MissionServer:
         if self._phase is Phase.DOWNLOAD:
             self._end()
             return []
-        if self._phase is Phase.UPLOAD and int(f.get("type", 0)) != Result.ACCEPTED:
+        if self._phase is Phase.UPLOAD and int(f.get("type", 0)) != MissionResult.ACCEPTED:
             self._end()
             return [_text(Severity.INFO, "Mission upload cancelled; previous mission kept")]
         return []
@@ -310,15 +308,15 @@ class MissionServer:
     def _on_clear(self, f: dict[str, Any], peer: Peer, now_s: float) -> list[Outgoing]:
         kind = int(f.get("mission_type", MissionType.MISSION))
         if kind not in (MissionType.MISSION, MissionType.ALL):
-            return [_ack(peer, Result.UNSUPPORTED, kind), _unsupported_text(kind)]
+            return [_ack(peer, MissionResult.UNSUPPORTED, kind), _unsupported_text(kind)]
         if self._phase is not Phase.IDLE and self._peer != peer:
             return [
-                _ack(peer, Result.DENIED),
+                _ack(peer, MissionResult.DENIED),
                 _text(Severity.WARNING, "Mission busy: transfer in progress"),
             ]
         self._end()
         out = self._replace([], peer)
-        if kind == MissionType.ALL and out and out[0][1]["type"] == Result.ACCEPTED:
+        if kind == MissionType.ALL and out and out[0][1]["type"] == MissionResult.ACCEPTED:
             out[0][1]["mission_type"] = int(MissionType.ALL)
         return out
 
@@ -353,7 +351,7 @@ def _to(peer: Peer) -> dict[str, int]:
     return {"target_system": peer.system, "target_component": peer.component}
 
 
-def _ack(peer: Peer, result: Result, mission_type: int = MissionType.MISSION) -> Outgoing:
+def _ack(peer: Peer, result: MissionResult, mission_type: int = MissionType.MISSION) -> Outgoing:
     return ("mission_ack", {**_to(peer), "type": int(result), "mission_type": int(mission_type)})
 
 
@@ -380,7 +378,7 @@ def _int_scale(frame: int) -> float:
     * 1e4 in LOCAL_NED, the plain param5/6 otherwise (DO items in MAV_FRAME_MISSION)."""
     if frame in GLOBAL_FRAMES:
         return 1e7
-    return 1e4 if frame == Frame.LOCAL_NED else 1.0
+    return 1e4 if frame == MavFrame.LOCAL_NED else 1.0
 
 
 def _scaled(value: float, scale: float) -> int:

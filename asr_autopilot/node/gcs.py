@@ -12,34 +12,16 @@ import math
 from collections.abc import Callable
 from typing import Any, Protocol
 
-from asr_autopilot.mavlink_io import Incoming
-from asr_autopilot.node import telemetry
+from asr_autopilot.io import telemetry
+from asr_autopilot.io.mavlink_io import Incoming
+from asr_autopilot.io.telemetry import Message
+from asr_autopilot.io.vehicle_messages import number
+from asr_autopilot.mavlink_numbers import MavCmd, MavResult, MessageId, ModeFlag, Severity
 from asr_autopilot.node.streams import Streams
-from asr_autopilot.node.telemetry import Message
-from asr_autopilot.node.vehicle_io import number
-from asr_autopilot.params import ParamStore, UnknownParamError
-from asr_autopilot.supervisor import (
-    MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
-    CommandOutcome,
-    Health,
-    MavResult,
-    Mode,
-    Severity,
-    Supervisor,
-)
+from asr_autopilot.safety.supervisor import CommandOutcome, Health, Mode, Supervisor
+from asr_autopilot.settings.params import ParamStore, UnknownParamError
 
 # common.xml MAV_CMD numbers
-MAV_CMD_DO_SET_MODE = 176
-MAV_CMD_DO_SET_MISSION_CURRENT = 224
-MAV_CMD_MISSION_START = 300
-MAV_CMD_COMPONENT_ARM_DISARM = 400
-MAV_CMD_GET_HOME_POSITION = 410
-MAV_CMD_SET_MESSAGE_INTERVAL = 511
-MAV_CMD_REQUEST_MESSAGE = 512
-MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES = 520
-MSG_ID_HEARTBEAT = 0
-MSG_ID_AUTOPILOT_VERSION = 148
-MSG_ID_HOME_POSITION = 242
 ARM_FORCE_MAGIC = 21196
 
 
@@ -94,16 +76,16 @@ class GcsProtocol:
         self.ignored = 0
         """Messages not for us or not understood."""
         self._commands: dict[int, Callable[[dict[str, float]], tuple[int, list[Message]]]] = {
-            MAV_CMD_COMPONENT_ARM_DISARM: self._arm_disarm,
-            MAV_CMD_DO_SET_MODE: self._do_set_mode,
-            MAV_CMD_MISSION_START: self._mission_start,
-            MAV_CMD_DO_SET_MISSION_CURRENT: self._set_mission_current,
-            MAV_CMD_REQUEST_MESSAGE: self._request_message,
-            MAV_CMD_SET_MESSAGE_INTERVAL: self._set_message_interval,
-            MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: lambda _p: self._send_message(
-                MSG_ID_AUTOPILOT_VERSION
+            MavCmd.COMPONENT_ARM_DISARM: self._arm_disarm,
+            MavCmd.DO_SET_MODE: self._do_set_mode,
+            MavCmd.MISSION_START: self._mission_start,
+            MavCmd.DO_SET_MISSION_CURRENT: self._set_mission_current,
+            MavCmd.REQUEST_MESSAGE: self._request_message,
+            MavCmd.SET_MESSAGE_INTERVAL: self._set_message_interval,
+            MavCmd.REQUEST_AUTOPILOT_CAPABILITIES: lambda _p: self._send_message(
+                MessageId.AUTOPILOT_VERSION
             ),
-            MAV_CMD_GET_HOME_POSITION: lambda _p: self._send_message(MSG_ID_HOME_POSITION),
+            MavCmd.GET_HOME_POSITION: lambda _p: self._send_message(MessageId.HOME_POSITION),
         }
         self._handlers: dict[str, Callable[[Incoming], list[Message]]] = {
             "COMMAND_LONG": self._command,
@@ -174,7 +156,7 @@ class GcsProtocol:
 
     def _do_set_mode(self, p: dict[str, float]) -> tuple[int, list[Message]]:
         base, custom = p["p1"], p["p2"]
-        if not (math.isfinite(base) and int(base) & MAV_MODE_FLAG_CUSTOM_MODE_ENABLED):
+        if not (math.isfinite(base) and int(base) & ModeFlag.CUSTOM_MODE_ENABLED):
             return int(MavResult.DENIED), [
                 telemetry.statustext(Severity.WARNING, "Set mode: use custom modes (base_mode 1)")
             ]
@@ -208,7 +190,7 @@ class GcsProtocol:
 
     def _set_mode_message(self, msg: Incoming) -> list[Message]:
         f = msg.fields
-        if not int(f.get("base_mode", 0)) & MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+        if not int(f.get("base_mode", 0)) & ModeFlag.CUSTOM_MODE_ENABLED:
             return [
                 telemetry.statustext(Severity.WARNING, "Set mode: use custom modes (base_mode 1)")
             ]
@@ -216,9 +198,11 @@ class GcsProtocol:
         return extra
 
     def _send_message(self, message_id: float) -> tuple[int, list[Message]]:
-        if message_id == MSG_ID_AUTOPILOT_VERSION:
+        if message_id == MessageId.AUTOPILOT_VERSION:
             return int(MavResult.ACCEPTED), [telemetry.autopilot_version(self.uid)]
-        name = "heartbeat" if message_id == MSG_ID_HEARTBEAT else self.streams.name_of(message_id)
+        name = (
+            "heartbeat" if message_id == MessageId.HEARTBEAT else self.streams.name_of(message_id)
+        )
         if name is None:
             return int(MavResult.DENIED), []
         message = self.vehicle.message(name)

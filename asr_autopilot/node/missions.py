@@ -20,21 +20,21 @@ import numpy.typing as npt
 
 from asr_autopilot.angles import wrap_pi
 from asr_autopilot.estimation import NavState
-from asr_autopilot.mavlink_io import Incoming
-from asr_autopilot.mission.protocol import MissionServer, Outgoing, Peer
-from asr_autopilot.mission.runner import (
+from asr_autopilot.guidance.mission_runner import (
     EventKind,
     MissionRunner,
     MissionSettings,
     ned_of,
     skips_home_item,
 )
-from asr_autopilot.mission.store import MissionStore
-from asr_autopilot.node import telemetry
+from asr_autopilot.guidance.targets import Target, TargetReport, crabbed
+from asr_autopilot.io import telemetry
+from asr_autopilot.io.mavlink_io import Incoming
+from asr_autopilot.io.mission_store import MissionStore
+from asr_autopilot.io.telemetry import Message
+from asr_autopilot.mavlink_numbers import Severity
+from asr_autopilot.mission.protocol import MissionServer, Outgoing, Peer
 from asr_autopilot.node.gcs import addressed_to
-from asr_autopilot.node.guidance import Target, TargetReport, crabbed
-from asr_autopilot.node.telemetry import Message
-from asr_autopilot.supervisor import Severity
 
 log = logging.getLogger(__name__)
 

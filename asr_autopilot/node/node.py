@@ -28,26 +28,35 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from asr_autopilot.control.chain import Command, ControlChain
 from asr_autopilot.estimation import EkfIndex, NavState
+from asr_autopilot.estimation.navigator import Navigator
+from asr_autopilot.estimation.samples import BatterySample
 from asr_autopilot.geodesy import geodetic_to_ned
-from asr_autopilot.links import Link, wait_any
-from asr_autopilot.mavlink_io import Incoming
-from asr_autopilot.node import telemetry, vehicle_io
-from asr_autopilot.node.control import Command, ControlChain
+from asr_autopilot.guidance.targets import Guidance, Target
+from asr_autopilot.io import telemetry, vehicle_messages
+from asr_autopilot.io.links import Link, wait_any
+from asr_autopilot.io.mavlink_io import Incoming
+from asr_autopilot.io.telemetry import Message
+from asr_autopilot.mavlink_numbers import (
+    MavCmd,
+    MavState,
+    MavType,
+    MessageId,
+    Severity,
+    SysStatusSensor,
+)
 from asr_autopilot.node.gcs import GcsProtocol
-from asr_autopilot.node.guidance import Guidance, Target
 from asr_autopilot.node.missions import Missions
-from asr_autopilot.node.navigation import Navigator
 from asr_autopilot.node.refusals import RefusalReporter
-from asr_autopilot.node.settings import AutopilotConfig
 from asr_autopilot.node.stream_requests import StreamRequests
 from asr_autopilot.node.streams import Streams
-from asr_autopilot.node.telemetry import Message
-from asr_autopilot.params import ParamStore
-from asr_autopilot.supervisor import Decision, Health, Mode, Severity, Supervisor
+from asr_autopilot.safety.supervisor import Decision, Health, Mode, Supervisor
+from asr_autopilot.settings.autopilot import AutopilotConfig
+from asr_autopilot.settings.params import ParamStore
 
 if TYPE_CHECKING:  # only the telemetry layer imports rerun, and only when recording
-    from asr_autopilot.node.recording import Recording
+    from asr_autopilot.io.recording import Recording
 
 log = logging.getLogger("asr_autopilot")
 
@@ -62,18 +71,6 @@ TIMESYNC_PLAUSIBLE_S = 0.5
 STAMP_JUMP_S = 10.0
 #: Wall time after a TIMESYNC request during which the vehicle counts as in lockstep.
 LOCKSTEP_RECENT_S = 0.5
-MAV_CMD_SET_MESSAGE_INTERVAL = 511
-
-#: Vehicle streams the node needs: message name -> MAVLink id.
-_SENSOR_IDS = {
-    "SCALED_IMU": 26,
-    "ATTITUDE": 30,
-    "GPS_RAW_INT": 24,
-    "SYS_STATUS": 1,
-    "SCALED_PRESSURE": 29,
-    "SCALED_PRESSURE2": 137,
-    "SCALED_PRESSURE3": 143,
-}
 
 
 class Node:
@@ -140,7 +137,7 @@ class Node:
         self.target: Target | None = None
         self._unreported: tuple[float, NavState] | None = None
         """(t_s, estimate) of a control step whose telemetry is not sent yet."""
-        self.battery: vehicle_io.BatterySample | None = None
+        self.battery: BatterySample | None = None
         self.gcs_heard_s: float | None = None
         self.steps = 0
         self.ignored_vehicle = 0
@@ -176,10 +173,12 @@ class Node:
             "servo_output_raw": self._servo_output,
         }
         self._vehicle_handlers: dict[str, Callable[[Incoming], None]] = {
-            "SCALED_IMU": lambda m: self.nav.add_imu(vehicle_io.imu(m.fields)),
-            "ATTITUDE": lambda m: self.nav.add_attitude(vehicle_io.attitude(m.fields)),
+            "SCALED_IMU": lambda m: self.nav.add_imu(vehicle_messages.imu(m.fields)),
+            "ATTITUDE": lambda m: self.nav.add_attitude(vehicle_messages.attitude(m.fields)),
             "GPS_RAW_INT": self._on_fix,
-            self.pressure_type: lambda m: self.nav.add_pressure(vehicle_io.pressure(m.fields)),
+            self.pressure_type: lambda m: self.nav.add_pressure(
+                vehicle_messages.pressure(m.fields)
+            ),
             "SYS_STATUS": self._on_battery,
             "STATUSTEXT": self._on_board_text,
         }
@@ -261,9 +260,7 @@ class Node:
         self.command = self.chain.neutral()
         for _ in range(3):  # three datagrams: one may be lost, the board keeps the last
             self._send_override(self.command)
-        name, fields = telemetry.heartbeat(
-            *self.supervisor.heartbeat_modes(), telemetry.MAV_STATE_POWEROFF
-        )
+        name, fields = telemetry.heartbeat(*self.supervisor.heartbeat_modes(), MavState.POWEROFF)
         self.gcs.send(name, **fields)
         self.vehicle.close()
         self.gcs.close()
@@ -323,11 +320,11 @@ class Node:
     @staticmethod
     def _stamp(msg: Incoming) -> float | None:
         if msg.type == "GPS_RAW_INT":
-            return vehicle_io.stamp_us(msg.fields)
+            return vehicle_messages.stamp_us(msg.fields)
         if msg.type in ("HEARTBEAT", "STATUSTEXT", "SYS_STATUS", "COMMAND_ACK"):
             return None
         f = msg.fields
-        return vehicle_io.stamp_ms(f) if "time_boot_ms" in f else None
+        return vehicle_messages.stamp_ms(f) if "time_boot_ms" in f else None
 
     def _on_timesync(self, msg: Incoming) -> None:
         tc1, ts1 = int(msg.fields.get("tc1", 0)), int(msg.fields.get("ts1", 0))
@@ -341,7 +338,7 @@ class Node:
         self.vehicle.send("timesync", tc1=max(1, time.monotonic_ns()), ts1=ts1)
 
     def _on_fix(self, msg: Incoming) -> None:
-        sample = vehicle_io.fix(msg.fields, self.config.vehicle_io.min_fix_type)
+        sample = vehicle_messages.fix(msg.fields, self.config.vehicle_io.min_fix_type)
         if sample is not None and not math.isfinite(sample.t_s):  # stamped in UNIX time
             sample = dataclasses.replace(sample, t_s=self.vehicle_t_s)  # as of its arrival
         if sample is not None:
@@ -353,7 +350,7 @@ class Node:
                 self._send_gcs(telemetry.home_position(h))
 
     def _on_battery(self, msg: Incoming) -> None:
-        self.battery = vehicle_io.battery(msg.fields)
+        self.battery = vehicle_messages.battery(msg.fields)
 
     def _on_board_text(self, msg: Incoming) -> None:
         text = str(msg.fields.get("text", ""))
@@ -368,9 +365,9 @@ class Node:
                 "command_long",
                 target_system=self.target_system,
                 target_component=0,
-                command=MAV_CMD_SET_MESSAGE_INTERVAL,
+                command=MavCmd.SET_MESSAGE_INTERVAL,
                 confirmation=0,
-                param1=float(_SENSOR_IDS[name]),
+                param1=float(MessageId[name]),
                 param2=1e6 / hz,
                 param3=0.0,
                 param4=0.0,
@@ -498,7 +495,7 @@ class Node:
     def _send_override(self, command: Command) -> None:
         if self.target_system == 0:
             return  # no board heard yet: nobody to address
-        fields = vehicle_io.override_fields(
+        fields = vehicle_messages.override_fields(
             self.target_system, self.chain.channels, command.pulses_us
         )
         self.vehicle.send("rc_channels_override", **fields)
@@ -506,7 +503,7 @@ class Node:
     # ============================================================ GCS link
     def _on_gcs(self, msg: Incoming) -> None:
         if msg.type == "HEARTBEAT":
-            if int(msg.fields.get("type", -1)) == telemetry.MAV_TYPE_GCS:
+            if int(msg.fields.get("type", -1)) == MavType.GCS:
                 self.gcs_heard_s = self.clock()
             return
         if msg.type == "SETUP_SIGNING":  # a key sent in the clear is not taken
@@ -546,13 +543,13 @@ class Node:
     def _heartbeat(self) -> Message:
         base, custom = self.supervisor.heartbeat_modes()
         if self.decision is None:
-            state = telemetry.MAV_STATE_BOOT
+            state = MavState.BOOT
         elif self.decision.active:
-            state = telemetry.MAV_STATE_CRITICAL
+            state = MavState.CRITICAL
         elif self.decision.armed:
-            state = telemetry.MAV_STATE_ACTIVE
+            state = MavState.ACTIVE
         else:
-            state = telemetry.MAV_STATE_STANDBY
+            state = MavState.STANDBY
         return telemetry.heartbeat(base, custom, state)
 
     def message(self, name: str) -> Message | None:
@@ -607,11 +604,11 @@ class Node:
             return
         # lat_int / lon_int (1e-7 deg): the float lat of SIM_STATE is float32, ~1 m steps.
         f = msg.fields
-        lat = vehicle_io.number(f.get("lat_int")) * 1e-7
-        lon = vehicle_io.number(f.get("lon_int")) * 1e-7
+        lat = vehicle_messages.number(f.get("lat_int")) * 1e-7
+        lon = vehicle_messages.number(f.get("lon_int")) * 1e-7
         if math.isfinite(lat) and math.isfinite(lon) and (lat, lon) != (0.0, 0.0):
             north, east = geodetic_to_ned(lat, lon, home.lat_deg, home.lon_deg)
-            self.recording.truth(north, east, vehicle_io.number(f.get("yaw")))
+            self.recording.truth(north, east, vehicle_messages.number(f.get("yaw")))
 
     def _record(self, t_s: float, nav: NavState) -> None:
         """The step at ``t_s`` into the Rerun recording (its override has gone out)."""
@@ -633,15 +630,15 @@ class Node:
         timeout_s = self.params.settings("failsafe").sensor_timeout_s
         fresh = t_s - self.nav.last_sensor_t_s <= timeout_s
         bits = {
-            telemetry.SENSOR_GYRO: fresh,
-            telemetry.SENSOR_MAG: fresh,
-            telemetry.SENSOR_AHRS: nav.converged,
-            telemetry.SENSOR_POSITION: self.nav.home is not None and nav.converged,
-            telemetry.SENSOR_PRESSURE: self.nav.depth.stats.accepted > 0,
-            telemetry.SENSOR_MOTORS: self.vehicle_alive(),
-            telemetry.SENSOR_BATTERY: self.decision is None
+            SysStatusSensor.SENSOR_3D_GYRO: fresh,
+            SysStatusSensor.SENSOR_3D_MAG: fresh,
+            SysStatusSensor.AHRS: nav.converged,
+            SysStatusSensor.SENSOR_GPS: self.nav.home is not None and nav.converged,
+            SysStatusSensor.SENSOR_ABSOLUTE_PRESSURE: self.nav.depth.stats.accepted > 0,
+            SysStatusSensor.SENSOR_MOTOR_OUTPUTS: self.vehicle_alive(),
+            SysStatusSensor.SENSOR_BATTERY: self.decision is None
             or "battery" not in self.decision.active,
-            telemetry.SENSOR_PREARM: self.decision is not None and not self.decision.active,
+            SysStatusSensor.PREARM_CHECK: self.decision is not None and not self.decision.active,
         }
         present = sum(bits)
         healthy = sum(bit for bit, ok in bits.items() if ok)

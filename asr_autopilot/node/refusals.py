@@ -1,7 +1,7 @@
 """Reports of the messages a signed link refused: a STATUSTEXT pair and a log line.
 
 A link with a signing key refuses every message that is unsigned, badly signed or
-replayed (:mod:`asr_autopilot.signing`), and counts them by type in its stats. This
+replayed (:mod:`asr_autopilot.io.signing`), and counts them by type in its stats. This
 turns new refusals into what the operator sees: at most one report per link every
 ``period_s`` of wall time, summing what was refused since the last one.
 """
@@ -10,8 +10,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from asr_autopilot.mavlink_io import LinkStats
-from asr_autopilot.signing import category
+from asr_autopilot.io.mavlink_io import LinkStats
+from asr_autopilot.io.signing import category
 
 REPORT_PERIOD_S = 5.0
 """Wall seconds between two reports of one link (a flood makes one report each)."""

@@ -12,16 +12,20 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-from asr_autopilot.node.settings import TelemetrySettings
+from asr_autopilot.mavlink_numbers import MessageId
+from asr_autopilot.settings.autopilot import TelemetrySettings
 
 STREAM_IDS: Mapping[str, int] = {
-    "attitude": 30,
-    "global_position_int": 33,
-    "local_position_ned": 32,
-    "nav_controller_output": 62,
-    "sys_status": 1,
-    "home_position": 242,
-    "servo_output_raw": 36,
+    name: int(MessageId[name.upper()])
+    for name in (
+        "attitude",
+        "global_position_int",
+        "local_position_ned",
+        "nav_controller_output",
+        "sys_status",
+        "home_position",
+        "servo_output_raw",
+    )
 }
 """MAVLink message id of each stream."""
 

@@ -1,0 +1,767 @@
+"""Incremental, constrained MPC on OSQP (paper eqs. 10-13).
+
+Augmented state ``xi(k) = [x(k); tau(k-1)]`` (eq. 10); the decision variable is the
+sequence of wrench increments ``dU = [dtau(k) .. dtau(k+Nc-1)]`` plus one slack
+``eps``. The cost of eq. 11::
+
+    J = sum_{i=1..Np} |eta(k+i) - eta_ref(k+i)|_Q^2 + sum_{i=0..Nc-1} |dtau(k+i)|_R^2 + rho eps^2
+
+is written, with the prediction ``Y = Psi xi + Theta dU + (free drift)`` (eq. 10) and the
+free-response error ``E = Y_free - Y_ref``, as ``dU' H dU + 2 E' Qbar Theta dU + rho eps^2``
+with ``H = Theta' Qbar Theta + Rbar`` (eqs. 12-13). OSQP minimises ``1/2 z'Pz + q'z``, so
+``P = 2 blkdiag(H, rho)`` and ``q = [2 Theta' Qbar E; 0]``: both halves doubled, not one.
+
+Constraints (eq. 11 and Problem 1):
+
+* ``dtau_min <= dtau(k+i) <= dtau_max`` (hard),
+* ``tau_min <= tau(k-1) + sum_{j<=i} dtau(k+j) <= tau_max`` (hard),
+* ``u_min - eps <= u(k+i) <= u_max + eps`` and ``|r(k+i)| <= r_max + eps`` over the whole
+  prediction horizon (soft: the slack, weighted by rho, is what lets them give),
+* ``eps >= 0``.
+
+Linearisation (``linearisation = "state"``, the paper's): about the current state and
+the previous input, once per step, with the affine term of
+:func:`asr_autopilot.control.model.discretise`, and held over the horizon (eq. 10 uses one
+Theta). The current state is chosen over the reference because the robot starts
+metres and up to pi rad away from the reference in every one of the paper's cases: a
+model linearised at the reference would predict the response of a robot that is not
+there, while the current-state model is exact to first order where the first move, the
+only one applied, acts. With T = 0.05 s and Np = 15 the horizon is 0.75 s, short enough
+for the held heading linearisation.
+
+``linearisation = "plan"`` relinearises at every horizon step instead, about the
+previous step's optimal plan shifted by one step (its predicted states and wrenches;
+:mod:`asr_autopilot.control.linearise`), so Theta is built from Np different models. That keeps
+a longer horizon honest through turns, where cos and sin of a heading held for 1-2 s
+are far from the heading the robot will have. With no previous plan (the first step,
+after a failure) it falls back to the current state.
+
+Sway: given a :class:`~asr_autopilot.control.model.SwayModel`, the prediction carries a sixth
+state, the sway speed v (last, so indices 0-4 keep their meaning), with the Coriolis
+coupling eq. 8 drops; the cost and the limits still act on eqs. 8-9's five states.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+import osqp
+import scipy.sparse as sp
+
+from asr_autopilot.angles import wrap_pi
+from asr_autopilot.control.adaptive import AdaptiveSettings, adaptive_weights
+from asr_autopilot.control.linearise import jacobian_pattern, linearise_along, state_size
+from asr_autopilot.control.model import (
+    N_INPUT,
+    N_STATE,
+    ModelParams,
+    StateIndex,
+    SwayModel,
+    discretise,
+)
+from asr_autopilot.errors import DimensionError, SettingError
+from asr_autopilot.settings.schema import param
+
+FloatArray = npt.NDArray[np.float64]
+
+_SPEED_ROWS = (StateIndex.SURGE, StateIndex.YAW_RATE)
+_SPEED_ROWS_LIST = tuple(int(i) for i in _SPEED_ROWS)
+#: OSQP's infinity: bounds beyond it are treated as absent.
+_INF = 1e30
+#: A constraint whose dual is larger than this (in cost units per constraint unit) is active.
+_ACTIVE_DUAL = 1e-7
+
+
+class Output(str, enum.Enum):
+    """Which part of the state the cost tracks (eq. 11's eta)."""
+
+    FULL = "full"
+    """eta = [x, y, theta, u, r]: the paper's five-entry Q; u_ref and r_ref from the path."""
+    POSE = "pose"
+    """eta = [x, y, theta] of eq. 9."""
+
+
+@dataclass(frozen=True)
+class MpcSettings:
+    """Settings of the incremental MPC. Defaults are the ``paper`` preset (section IV.A)."""
+
+    dt_s: float = param(0.05, unit="s", doc="T: control period", lo=0.001, hi=1.0)
+    prediction_horizon: int = param(15, unit="steps", doc="Np: prediction horizon", lo=1, hi=200)
+    control_horizon: int = param(8, unit="steps", doc="Nc: number of free moves", lo=1, hi=200)
+    linearisation: str = param(
+        "state",
+        unit="-",
+        doc="where the prediction model is linearised: state = once, about the current "
+        "state (eq. 10); plan = at every step, along the previous plan",
+        choices=("state", "plan"),
+    )
+    output: str = param(
+        "full",
+        unit="-",
+        doc="tracked output: full = [x,y,theta,u,r], pose = [x,y,theta]",
+        choices=("full", "pose"),
+    )
+    q_weights: tuple[float, ...] = param(
+        (1.0, 10.0, 1.0, 1.0, 1.0),
+        unit="1/unit^2",
+        length=5,
+        lo=0.0,
+        hi=1e6,
+        doc="Q: output-error weights on x, y, theta, u, r (u, r ignored for pose output)",
+    )
+    r_weights: tuple[float, ...] = param(
+        (0.01, 0.01),
+        unit="1/N^2, 1/(N m)^2",
+        length=2,
+        lo=0.0,
+        lo_open=True,
+        hi=1e6,
+        doc="R: weights on the increments of F_u and F_r",
+    )
+    slack_weight: float = param(
+        1e4,
+        unit="1/(unit^2)",
+        doc="rho: weight of the squared slack",
+        lo=0.0,
+        lo_open=True,
+        hi=1e10,
+    )
+    tau_min: tuple[float, ...] = param(
+        (-4.0, -4.0), unit="N, N m", length=2, lo=-1e3, hi=1e3, doc="U_min: lowest F_u and F_r"
+    )
+    tau_max: tuple[float, ...] = param(
+        (4.0, 4.0), unit="N, N m", length=2, lo=-1e3, hi=1e3, doc="U_max: highest F_u and F_r"
+    )
+    dtau_min: tuple[float, ...] = param(
+        (-1.0, -1.0),
+        unit="N, N m per step",
+        length=2,
+        lo=-1e3,
+        hi=0.0,
+        doc="dU_min: most negative change of F_u and F_r in one step",
+    )
+    dtau_max: tuple[float, ...] = param(
+        (1.0, 1.0),
+        unit="N, N m per step",
+        length=2,
+        lo=0.0,
+        hi=1e3,
+        doc="dU_max: most positive change of F_u and F_r in one step",
+    )
+    surge_min_m_s: float = param(
+        -0.3, unit="m/s", doc="soft lower limit on surge speed u (Problem 1)", lo=-10.0, hi=0.0
+    )
+    surge_max_m_s: float = param(
+        0.6, unit="m/s", doc="soft upper limit on surge speed u (Problem 1)", lo=0.0, hi=10.0
+    )
+    yaw_rate_max_rad_s: float = param(
+        1.5,
+        unit="rad/s",
+        doc="soft limit on |yaw rate r| (Problem 1)",
+        lo=0.0,
+        lo_open=True,
+        hi=50.0,
+    )
+    eps_abs: float = param(
+        1e-6, unit="-", doc="OSQP absolute tolerance", lo=0.0, lo_open=True, hi=1e-1
+    )
+    eps_rel: float = param(
+        1e-6, unit="-", doc="OSQP relative tolerance", lo=0.0, lo_open=True, hi=1e-1
+    )
+    max_iter: int = param(4000, unit="iterations", doc="OSQP iteration limit", lo=10, hi=100000)
+    polishing: bool = param(
+        False,
+        unit="-",
+        doc="OSQP solution polishing; off: it prints on every solve without an active set "
+        "(osqp issue 785) and can accept a worse point (osqp issue 790)",
+    )
+
+    def __post_init__(self) -> None:
+        if self.control_horizon > self.prediction_horizon:
+            raise SettingError(
+                "control_horizon",
+                f"{self.control_horizon} exceeds prediction_horizon {self.prediction_horizon}",
+            )
+        for i, name in enumerate(("F_u", "F_r")):
+            if not self.tau_min[i] < self.tau_max[i]:
+                raise SettingError("tau_min", f"want tau_min < tau_max for {name}")
+            # The fallback ramps to zero wrench: zero must be a command the box allows,
+            # and the wrench must be able to move both ways.
+            if not self.tau_min[i] <= 0.0 <= self.tau_max[i]:
+                raise SettingError("tau_min", f"want tau_min <= 0 <= tau_max for {name}")
+            if not self.dtau_min[i] < 0.0 < self.dtau_max[i]:
+                raise SettingError("dtau_min", f"want dtau_min < 0 < dtau_max for {name}")
+        if not self.surge_min_m_s < self.surge_max_m_s:
+            raise SettingError("surge_min_m_s", "want surge_min_m_s < surge_max_m_s")
+
+    @property
+    def output_indices(self) -> tuple[int, ...]:
+        """State indices of the tracked output eta."""
+        return (0, 1, 2, 3, 4) if self.output == Output.FULL.value else (0, 1, 2)
+
+
+class SolveStatus(str, enum.Enum):
+    """How the command of one step was obtained."""
+
+    SOLVED = "solved"
+    FALLBACK_PLAN = "fallback_plan"
+    """The QP did not solve; the next move of the last good plan was used."""
+    FALLBACK_NEUTRAL = "fallback_neutral"
+    """No plan left; the wrench ramps to zero within the increment limits."""
+
+
+@dataclass(frozen=True)
+class MpcResult:
+    """One MPC step: the command and what went into it."""
+
+    tau: FloatArray
+    """Wrench to apply now, [F_u N, F_r N m]; always inside U and dU bounds."""
+    status: SolveStatus
+    osqp_status: str
+    iterations: int
+    solve_time_s: float
+    """OSQP's own run time (setup excluded) of this step."""
+    slack: float
+    q_weights: FloatArray
+    """Output weights used this step (adaptive or fixed)."""
+    predicted_states: FloatArray
+    """(Np, 5) predicted states x(k+1..k+Np) under the optimal plan."""
+    delta_plan: FloatArray
+    """(Nc, 2) optimal increments."""
+    active_input_bound: bool
+    """A U or dU bound is active in the solution."""
+    active_soft_limit: bool = field(default=False)
+    """A soft speed limit needed the slack."""
+
+    @property
+    def constrained(self) -> bool:
+        """Any constraint shaped the solution this step."""
+        return self.active_input_bound or self.active_soft_limit
+
+
+@dataclass(frozen=True)
+class _Along:
+    """Eq. 10 along one set of operating points: x(k+1..k+Np) = Phi x(k) + d + Theta dU."""
+
+    theta: FloatArray
+    """(Np*nx, Nc*2)"""
+    phi: FloatArray
+    """(Np, nx, nx): A_j ... A_0."""
+    drift: FloatArray
+    """(Np, nx): the response to tau(k-1) held and the affine terms, from x(k) = 0."""
+    heading_rad: float
+    """Heading of the first operating point (the frame the models were built in)."""
+    tau_prev: FloatArray
+    """tau(k-1) the drift holds."""
+
+
+class IncrementalMpc:
+    """The MPC of eqs. 10-13, set up once and updated every step.
+
+    ``step`` relinearises, refreshes the QP data in place (the sparsity pattern is
+    fixed at construction), warm-starts from the shifted previous plan, solves and
+    checks the status. It never raises on a solver failure: it falls back to the
+    previous plan, then to a ramp to zero, and reports which.
+    """
+
+    def __init__(
+        self,
+        model: ModelParams,
+        settings: MpcSettings,
+        adaptive: AdaptiveSettings | None = None,
+        sway: SwayModel | None = None,
+    ) -> None:
+        self.model = model
+        self.settings = settings
+        self.sway = sway
+        self.nx = state_size(sway)
+        self.n_aug = self.nx + N_INPUT
+        self._per_step = settings.linearisation == "plan" or sway is not None
+        self.adaptive = adaptive if adaptive is not None else AdaptiveSettings()
+        s = settings
+        self.np_ = s.prediction_horizon
+        self.nc = s.control_horizon
+        self.out_idx = np.array(s.output_indices)
+        self.ny = len(self.out_idx)
+        self.n_du = self.nc * N_INPUT
+        self.n_var = self.n_du + 1
+        self.q_fixed = np.asarray(s.q_weights, dtype=np.float64)[self.out_idx]
+        self._q_fixed_bar2 = np.tile(2.0 * self.q_fixed, self.np_)
+        self.r_bar = np.tile(np.asarray(s.r_weights, dtype=np.float64), self.nc)
+        self._r_diag2 = np.diag(2.0 * self.r_bar)
+        self.tau_min = np.asarray(s.tau_min, dtype=np.float64)
+        self.tau_max = np.asarray(s.tau_max, dtype=np.float64)
+        self.dtau_min = np.asarray(s.dtau_min, dtype=np.float64)
+        self.dtau_max = np.asarray(s.dtau_max, dtype=np.float64)
+        self.speed_max = np.array([s.surge_max_m_s, s.yaw_rate_max_rad_s])
+        self.speed_min = np.array([s.surge_min_m_s, -s.yaw_rate_max_rad_s])
+
+        # Block-Toeplitz index of Theta: block (j, m) is C A~^(j-m) B~ for m <= j (0-based j
+        # = step k+j+1), block Np (all zeros) elsewhere.
+        j = np.arange(self.np_)[:, None]
+        m = np.arange(self.nc)[None, :]
+        self._toeplitz_idx = np.where(m <= j, j - m, self.np_)
+        self._steps_t = np.arange(1, self.np_ + 1, dtype=np.float64) * s.dt_s
+        nx = self.nx
+        self._A_aug = np.zeros((self.n_aug, self.n_aug))
+        self._A_aug[nx:, nx:] = np.eye(N_INPUT)
+        self._W = np.zeros((self.np_ + 1, self.n_aug, N_INPUT + 2))
+        self._W[0, nx:, :N_INPUT] = np.eye(N_INPUT)
+        self._blocks = np.zeros((self.np_ + 1, nx, N_INPUT))  # block Np stays zero
+        # theta_full[(j, state), (m, input)] = blocks[toeplitz[j, m], state, input], as one
+        # gather from the flat blocks array.
+        jj, ss, mm, ii = np.meshgrid(
+            np.arange(self.np_),
+            np.arange(nx),
+            np.arange(self.nc),
+            np.arange(N_INPUT),
+            indexing="ij",
+        )
+        flat = (self._toeplitz_idx[jj, mm] * nx + ss) * N_INPUT + ii
+        self._theta_gather = flat.reshape(self.np_ * nx, self.n_du)
+        # Moves that act at horizon step j: m <= j (the input is held after the last).
+        self._move_mask = (np.arange(self.nc)[None, :] <= np.arange(self.np_)[:, None]).astype(
+            np.float64
+        )
+        self._build_constraint_structure()
+        self._solver = osqp.OSQP()
+        self._setup_solver()
+        self.reset()
+
+    # ------------------------------------------------------------------ set-up
+    def _build_constraint_structure(self) -> None:
+        nc, np_, n_du = self.nc, self.np_, self.n_du
+        # Soft speed limits at steps 1..Nc and Np only. In the model u and r are each a
+        # first-order lag of one input (eq. 7); after the last move the input is held,
+        # so from step Nc on each speed moves monotonically and its extremes over
+        # Nc..Np are at the two ends: these rows bound every predicted step. With sway
+        # u and r are coupled through v and that argument fails; the held-input tail
+        # also gets a row every Nc steps, where the weak coupling can bend the speeds
+        # (rows at all Np steps would make the QP, and its solve, several times larger).
+        tail = set(range(nc, np_, nc)) if self.sway is not None else set()
+        steps = sorted(set(range(nc)) | tail | {np_ - 1})
+        self._speed_steps = np.array(steps)
+        n_speed = len(steps) * len(_SPEED_ROWS)
+        self.n_con = 2 * n_du + 2 * n_speed + 1
+        A = np.zeros((self.n_con, self.n_var))
+        A[:n_du, :n_du] = np.eye(n_du)  # dU bounds
+        A[n_du : 2 * n_du, :n_du] = np.kron(np.tril(np.ones((nc, nc))), np.eye(N_INPUT))  # U
+        self._row_speed_hi = slice(2 * n_du, 2 * n_du + n_speed)
+        self._row_speed_lo = slice(2 * n_du + n_speed, 2 * n_du + 2 * n_speed)
+        A[self._row_speed_hi, n_du] = -1.0
+        A[self._row_speed_lo, n_du] = 1.0
+        A[-1, n_du] = 1.0  # eps >= 0
+        # Sparsity fixed by structure, not by the numbers of one step: a speed row at
+        # step j can depend on move m only if m <= j and the model's Jacobian pattern
+        # links that input to that speed (it does not link F_r to u, nor F_u to r).
+        speed_mask = self._structural_speed_mask()
+        mask = A != 0.0
+        mask[self._row_speed_hi, :n_du] = speed_mask
+        mask[self._row_speed_lo, :n_du] = speed_mask
+        self._A_dense = A
+        self._A_mask_t = mask.T.copy()
+        # Flat (row-major) positions of the pattern's entries in CSC order: column by
+        # column, rows ascending, which is the order OSQP stores Px and Ax in.
+        self._A_csc_order = self._csc_order(mask)
+        self._P_mask_t = np.triu(np.ones((self.n_var, self.n_var), dtype=bool)).T.copy()
+        self._P_mask_t[n_du, :n_du] = False  # no H-eps coupling
+        self._P_mask_t[:n_du, n_du] = False
+        self._P_csc_order = self._csc_order(self._P_mask_t.T)
+        self._P_dense = np.zeros((self.n_var, self.n_var))
+        self._q_lin = np.zeros(self.n_var)
+        self._l = np.full(self.n_con, -_INF)
+        self._u = np.full(self.n_con, _INF)
+        self._l[:n_du] = np.tile(self.dtau_min, nc)
+        self._u[:n_du] = np.tile(self.dtau_max, nc)
+        self._l[-1] = 0.0
+        self._speed_max_bar = np.tile(self.speed_max, len(steps))
+        self._speed_min_bar = np.tile(self.speed_min, len(steps))
+        # Flat positions of the speed rows' entries inside theta_full and x_free.
+        st, sr = np.meshgrid(self._speed_steps, np.array(_SPEED_ROWS_LIST), indexing="ij")
+        self._speed_state_rows = (st * self.nx + sr).ravel()
+
+    def _structural_speed_mask(self) -> npt.NDArray[np.bool_]:
+        """Which (speed row, move) entries of the constraint matrix can be non-zero."""
+        nx = self.nx
+        pattern_a, pattern_b = jacobian_pattern(self.sway)
+        a = np.zeros((self.n_aug, self.n_aug), dtype=bool)
+        a[:nx, :nx] = pattern_a | np.eye(nx, dtype=bool)
+        a[:nx, nx:] = pattern_b
+        a[nx:, nx:] = np.eye(N_INPUT, dtype=bool)
+        reach = np.vstack([pattern_b, np.eye(N_INPUT, dtype=bool)])
+        blocks = np.zeros((self.np_ + 1, len(_SPEED_ROWS), N_INPUT), dtype=bool)
+        for i in range(self.np_):
+            blocks[i] = reach[list(_SPEED_ROWS)]
+            reach = (a.astype(np.int64) @ reach.astype(np.int64)) > 0
+        mask4 = blocks[self._toeplitz_idx[self._speed_steps]]  # (steps, Nc, 2, 2)
+        mask: npt.NDArray[np.bool_] = mask4.transpose(0, 2, 1, 3).reshape(-1, self.n_du)
+        return mask
+
+    @staticmethod
+    def _csc_order(mask: npt.NDArray[np.bool_]) -> npt.NDArray[np.intp]:
+        cols, rows = np.nonzero(mask.T)
+        order: npt.NDArray[np.intp] = rows * mask.shape[1] + cols
+        return order
+
+    @staticmethod
+    def _csc(dense: FloatArray, mask_t: npt.NDArray[np.bool_]) -> sp.csc_matrix:
+        rows, cols = np.nonzero(mask_t.T)
+        # Explicit entries (even zeros) so the pattern never changes between updates.
+        mat = sp.csc_matrix((dense[rows, cols], (rows, cols)), shape=dense.shape)
+        mat.sort_indices()
+        return mat
+
+    def _setup_solver(self) -> None:
+        s = self.settings
+        # Any positive definite placeholder with the right pattern; step() overwrites it.
+        self._P_dense[:] = np.eye(self.n_var)
+        self._P_dense[self.n_du, self.n_du] = 2.0 * s.slack_weight  # never changes
+        P = self._csc(self._P_dense, self._P_mask_t)
+        A = self._csc(self._A_dense, self._A_mask_t)
+        if P.nnz != int(self._P_mask_t.sum()) or A.nnz != int(self._A_mask_t.sum()):
+            raise AssertionError("QP sparsity pattern lost entries")  # programming error
+        self._solver.setup(
+            P,
+            np.zeros(self.n_var),
+            A,
+            self._l,
+            self._u,
+            verbose=False,
+            eps_abs=s.eps_abs,
+            eps_rel=s.eps_rel,
+            max_iter=s.max_iter,
+            polishing=s.polishing,
+            warm_starting=True,
+            polish_refine_iter=5,
+        )
+
+    def reset(self, tau_prev: FloatArray | None = None) -> None:
+        """Forget the plan; ``tau_prev`` is the wrench now applied (default zero)."""
+        self.tau_prev = np.zeros(N_INPUT) if tau_prev is None else np.asarray(tau_prev, float)
+        self._plan = np.zeros((self.nc, N_INPUT))
+        self._plan_next = self.nc  # no usable plan
+        self._z_warm = np.zeros(self.n_var)
+        self._q_lin[:] = 0.0
+        self._last_z = np.zeros(self.n_var)
+        self._q_last = self.q_fixed
+        self._last_y = np.zeros(self.n_con)
+        self._plan_states: FloatArray | None = None  # (Np, nx) of the last solved plan
+        self._plan_taus = np.zeros((self.np_, N_INPUT))
+        self._prepared: _Along | None = None
+
+    # --------------------------------------------------------------- one step
+    def prediction(
+        self,
+        state: FloatArray,
+        tau_prev: FloatArray,
+        current_m_s: FloatArray | None = None,
+    ) -> tuple[FloatArray, FloatArray]:
+        """Free response and Theta of eq. 10 for the full state.
+
+        Returns ``(x_free, theta_full)``: x_free (Np, nx) is the state predicted with all
+        increments zero; theta_full (Np*nx, Nc*2) maps dU to the change of the stacked
+        states x(k+1..k+Np). ``state`` has nx entries: 5, or 6 (sway last) when the
+        controller has a sway model. ``current_m_s`` = [c_n, c_e] is a water current (the
+        estimator's): it carries the robot with it, adding c T per step to north and
+        east. Nothing else depends on the position, so it changes x_free only.
+        """
+        if self._per_step:
+            x_free, theta_full = self._prediction_per_step(state, tau_prev)
+        else:
+            x_free, theta_full = self._prediction_held(state, tau_prev)
+        if current_m_s is not None:
+            x_free[:, :2] += np.outer(self._steps_t, np.asarray(current_m_s, dtype=np.float64))
+        return x_free, theta_full
+
+    def _prediction_held(
+        self, state: FloatArray, tau_prev: FloatArray
+    ) -> tuple[FloatArray, FloatArray]:
+        """Eq. 10 with one model, linearised about ``state`` and held over the horizon."""
+        dm = discretise(self.model, state, tau_prev, self.settings.dt_s)
+        A_aug = self._A_aug
+        A_aug[:N_STATE, :N_STATE] = dm.A_d
+        A_aug[:N_STATE, N_STATE:] = dm.B_d
+        # W_l = A~^l [B~ | xi(k) | c~]: one 7x7 product per horizon step gives the
+        # Theta blocks (first two columns), the initial-state response and the drift.
+        W = self._W  # W[0, 5:, :2] = I and W[0, 5:, 3] = 0 were set at construction
+        W[0, :N_STATE, :N_INPUT] = dm.B_d
+        W[0, :N_STATE, N_INPUT] = state
+        W[0, N_STATE:, N_INPUT] = tau_prev
+        W[0, :N_STATE, N_INPUT + 1] = dm.c_d
+        # Doubling: W[n:2n] = A~^n W[0:n], so Np + 1 entries take log2(Np + 1) batched
+        # products and as many squarings instead of Np separate products.
+        power = A_aug
+        n = 1
+        while n <= self.np_:
+            m = min(n, self.np_ + 1 - n)
+            np.matmul(power, W[:m], out=W[n : n + m])
+            n += m
+            if n <= self.np_:
+                power = power @ power
+        drift = np.cumsum(W[: self.np_, :N_STATE, N_INPUT + 1], axis=0)
+        x_free = W[1:, :N_STATE, N_INPUT] + drift
+        blocks = self._blocks
+        blocks[: self.np_] = W[: self.np_, :N_STATE, :N_INPUT]
+        theta_full = blocks.ravel().take(self._theta_gather)
+        return x_free, theta_full
+
+    def prepare(self) -> None:
+        """Do now what the next step needs that does not depend on its state.
+
+        With ``linearisation = "plan"`` every horizon step of the next step is linearised
+        along this step's plan, and Theta, the state-transition products and the free
+        drift follow from those models alone: call this while waiting for the next
+        sample (the autopilot does, after the command has gone out) and the next
+        :meth:`step` only multiplies them with its state. Without it, :meth:`step` does
+        it itself; the result is the same.
+        """
+        if self._prepared is None and self._along_plan():
+            self._prepared = self._models_along(*self._plan_points(), self.tau_prev)
+
+    def _along_plan(self) -> bool:
+        return self.settings.linearisation == "plan" and self._plan_states is not None
+
+    def _plan_points(self) -> tuple[FloatArray, FloatArray]:
+        """The last plan shifted by one step: x(k+j) and tau(k+j), j = 0..Np-1, of the
+        next step (the last move held)."""
+        assert self._plan_states is not None
+        taus = np.empty((self.np_, N_INPUT))
+        taus[:-1] = self._plan_taus[1:]
+        taus[-1] = self._plan_taus[-1]
+        return self._plan_states, taus
+
+    def _models_along(self, points: FloatArray, taus: FloatArray, tau_prev: FloatArray) -> _Along:
+        """Eq. 10 with a model per step, x(j+1) = A_j x(j) + B_j tau(j) + c_j, linearised
+        at ``points``/``taus``, as x(k+1..k+Np) = Phi x(k) + d + Theta dU.
+
+        tau(k+j) = tau(k-1) + sum_{m <= min(j, Nc-1)} dtau(k+m): the drift d runs the
+        models with tau(k-1) held, and the sensitivity to the moves follows
+        S(j+1) = A_j S(j) + B_j [1 for moves m <= j].
+        """
+        nx, np_, n_du = self.nx, self.np_, self.n_du
+        A, B, c = linearise_along(self.model, self.sway, points, taus, self.settings.dt_s)
+        # One recursion carries [S(j) | Phi(j) | d(j)]: one product and one addition of
+        # what enters at step j a step.
+        width = n_du + nx + 1
+        enters = np.zeros((np_, nx, width))
+        moves = enters[:, :, :n_du].reshape(np_, nx, self.nc, N_INPUT)
+        moves += B[:, :, None, :] * self._move_mask[:, None, :, None]
+        enters[:, :, width - 1] = np.einsum("jab,b->ja", B, tau_prev) + c
+        out = np.empty((np_, nx, width))
+        run = np.zeros((nx, width))
+        run[:, n_du : n_du + nx] = np.eye(nx)
+        for j in range(np_):
+            np.matmul(A[j], run, out=out[j])
+            out[j] += enters[j]
+            run = out[j]
+        return _Along(
+            theta=out[:, :, :n_du].reshape(np_ * nx, n_du),
+            phi=out[:, :, n_du : n_du + nx],
+            drift=out[:, :, width - 1],
+            heading_rad=float(points[0, StateIndex.HEADING]),
+            tau_prev=tau_prev.copy(),
+        )
+
+    def _prediction_per_step(
+        self, state: FloatArray, tau_prev: FloatArray
+    ) -> tuple[FloatArray, FloatArray]:
+        """Free response and Theta from one model per horizon step (see :meth:`prepare`).
+
+        Along the last plan when there is one (its x(k) as the first point: the
+        prediction is first-order exact about the plan the state is close to), else
+        about the state now at every step.
+        """
+        along, self._prepared = self._prepared, None
+        if along is None or not np.array_equal(along.tau_prev, tau_prev):
+            if self._along_plan():
+                along = self._models_along(*self._plan_points(), tau_prev)
+            else:
+                tiles = np.tile(state, (self.np_, 1)), np.tile(tau_prev, (self.np_, 1))
+                along = self._models_along(*tiles, tau_prev)
+        # The plan's headings may differ from this step's frame (aligned with the
+        # reference) by whole turns: run the models in the plan's frame, then shift back.
+        turns = 2.0 * math.pi * round((float(state[2]) - along.heading_rad) / (2.0 * math.pi))
+        x0 = state.copy()
+        x0[StateIndex.HEADING] -= turns
+        x_free = along.phi @ x0 + along.drift
+        x_free[:, StateIndex.HEADING] += turns
+        return x_free, along.theta
+
+    def step(
+        self,
+        state: FloatArray,
+        reference: FloatArray,
+        tau_prev: FloatArray | None = None,
+        current_m_s: FloatArray | None = None,
+        sway_m_s: float = 0.0,
+    ) -> MpcResult:
+        """Compute the wrench for this step.
+
+        ``state`` is x(k) (5,); ``reference`` is eta_ref(k+1..k+Np) as full states
+        (Np, 5), heading unwrapped along the path; ``tau_prev`` is tau(k-1), by default
+        the last command this controller returned; ``current_m_s`` the estimated water
+        current [c_n, c_e] the prediction carries the robot with (default none);
+        ``sway_m_s`` the sway speed now, used when the controller has a sway model.
+        """
+        state = np.asarray(state, dtype=np.float64)
+        reference = np.asarray(reference, dtype=np.float64)
+        if state.shape != (N_STATE,):
+            raise DimensionError(f"state must have shape ({N_STATE},), got {state.shape}")
+        if reference.shape != (self.np_, N_STATE):
+            raise DimensionError(
+                f"reference must have shape ({self.np_}, {N_STATE}), got {reference.shape}"
+            )
+        if tau_prev is not None:
+            self.tau_prev = np.asarray(tau_prev, dtype=np.float64)
+        # tau(k-1) outside U would make the QP infeasible; the wrench is clipped anyway.
+        tau0 = np.minimum(np.maximum(self.tau_prev, self.tau_min), self.tau_max)
+        # One sum is non-finite exactly when some element is NaN or infinite.
+        current = None if current_m_s is None else np.asarray(current_m_s, dtype=np.float64)
+        if current is not None and current.shape != (2,):
+            raise DimensionError(f"current_m_s must have shape (2,), got {current.shape}")
+        extra = 0.0 if current is None else float(current.sum())
+        extra += float(sway_m_s)
+        total = float(tau0.sum()) + float(state.sum()) + float(reference.sum()) + extra
+        if not math.isfinite(total):
+            return self._fallback(np.where(np.isfinite(tau0), tau0, 0.0), "non-finite input", 0.0)
+
+        # Heading continuous with the reference, so the error is the shortest turn.
+        x0 = state.copy() if self.sway is None else np.append(state, float(sway_m_s))
+        ref_heading = float(reference[0, StateIndex.HEADING])
+        x0[StateIndex.HEADING] = ref_heading + wrap_pi(
+            float(state[StateIndex.HEADING]) - ref_heading
+        )
+        x_free, theta_full = self.prediction(x0, tau0, current)
+        n_du = self.n_du
+        theta3 = theta_full.reshape(self.np_, self.nx, n_du)
+        if self.ny == self.nx:
+            theta_out = theta_full
+            err_free = (x_free - reference).ravel()
+        else:
+            theta_out = theta3[:, self.out_idx, :].reshape(self.np_ * self.ny, n_du)
+            err_free = (x_free[:, self.out_idx] - reference[:, self.out_idx]).ravel()
+
+        if self.adaptive.enabled:
+            err_pred = (err_free + theta_out @ self._z_warm[:n_du]).reshape(self.np_, self.ny)
+            q = adaptive_weights(err_pred, self.adaptive, self.out_idx)
+            q_bar2 = np.tile(2.0 * q, self.np_)
+        else:
+            q, q_bar2 = self.q_fixed, self._q_fixed_bar2
+
+        # eqs. 12-13 in OSQP's 1/2 z'Pz + q'z form: P = 2 H, q = 2 Theta' Qbar E.
+        weighted2 = theta_out.T * q_bar2  # 2 Theta' Qbar
+        P = self._P_dense
+        np.matmul(weighted2, theta_out, out=P[:n_du, :n_du])
+        P[:n_du, :n_du] += self._r_diag2
+        np.matmul(weighted2, err_free, out=self._q_lin[:n_du])
+
+        speed_theta = theta_full[self._speed_state_rows]
+        speed_free = x_free.ravel()[self._speed_state_rows]
+        A = self._A_dense
+        A[self._row_speed_hi, :n_du] = speed_theta
+        A[self._row_speed_lo, :n_du] = speed_theta
+        self._l[n_du : 2 * n_du].reshape(self.nc, N_INPUT)[:] = self.tau_min - tau0
+        self._u[n_du : 2 * n_du].reshape(self.nc, N_INPUT)[:] = self.tau_max - tau0
+        np.subtract(self._speed_max_bar, speed_free, out=self._u[self._row_speed_hi])
+        np.subtract(self._speed_min_bar, speed_free, out=self._l[self._row_speed_lo])
+
+        self._solver.update(
+            Px=P.take(self._P_csc_order),
+            Ax=A.take(self._A_csc_order),
+            q=self._q_lin,
+            l=self._l,
+            u=self._u,
+        )
+        self._solver.warm_start(x=self._z_warm)
+        res = self._solver.solve(raise_error=False)
+        info = res.info
+        # The solver's own clock: the pure core reads none.
+        wall = float(info.solve_time) + float(info.polish_time)
+        z = np.asarray(res.x, dtype=np.float64)
+        if info.status_val != osqp.SolverStatus.OSQP_SOLVED or not np.isfinite(z).all():
+            return self._fallback(tau0, str(info.status), wall, int(info.iter))
+
+        du = z[:n_du]
+        plan = du.reshape(self.nc, N_INPUT)
+        tau = self._clip_command(tau0 + plan[0], tau0)
+        y = np.asarray(res.y, dtype=np.float64)
+        self._last_z, self._last_y = z, y
+        self._q_last = q
+        active_input = bool(np.abs(y[: 2 * n_du]).max() > _ACTIVE_DUAL)
+        slack = float(max(z[n_du], 0.0))
+        predicted = x_free + (theta_full @ du).reshape(self.np_, self.nx)
+        self._plan_states = predicted
+        self._prepared = None
+        moves_made = np.minimum(np.arange(self.np_), self.nc - 1)
+        self._plan_taus = tau0 + np.cumsum(plan, axis=0)[moves_made]
+        self._plan = plan
+        self._plan_next = 1
+        # Warm start of the next step: this plan shifted by one move, the last held.
+        warm = self._z_warm
+        warm[: n_du - N_INPUT] = du[N_INPUT:]
+        warm[n_du - N_INPUT : n_du] = 0.0
+        warm[n_du] = slack
+        self.tau_prev = tau
+        return MpcResult(
+            tau=tau,
+            status=SolveStatus.SOLVED,
+            osqp_status=str(info.status),
+            iterations=int(info.iter),
+            solve_time_s=wall,
+            slack=slack,
+            q_weights=q,
+            predicted_states=predicted[:, :N_STATE],
+            delta_plan=plan,
+            active_input_bound=active_input,
+            active_soft_limit=slack > 1e-6,
+        )
+
+    def last_qp(self) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+        """The QP of the last solved step as dense (P, q, A, l, u), for checks and tests.
+
+        P is the full symmetric matrix of OSQP's ``1/2 z'Pz + q'z``; ``l <= Az <= u``.
+        """
+        P = np.triu(self._P_dense)
+        P = P + np.triu(P, 1).T
+        return P, self._q_lin.copy(), self._A_dense.copy(), self._l.copy(), self._u.copy()
+
+    def last_solution(self) -> tuple[FloatArray, FloatArray]:
+        """Primal [dU; eps] and dual solution of the last solved QP."""
+        return self._last_z.copy(), self._last_y.copy()
+
+    def _clip_command(self, tau: FloatArray, tau0: FloatArray) -> FloatArray:
+        """Keep the command inside U and inside tau(k-1) + [dU_min, dU_max]."""
+        lo = np.maximum(self.tau_min, tau0 + self.dtau_min)
+        hi = np.minimum(self.tau_max, tau0 + self.dtau_max)
+        return np.minimum(np.maximum(tau, lo), hi)
+
+    def _fallback(
+        self, tau0: FloatArray, why: str, wall_s: float, iterations: int = 0
+    ) -> MpcResult:
+        if self._plan_next < self.nc:
+            tau = self._clip_command(tau0 + self._plan[self._plan_next], tau0)
+            self._plan_next += 1
+            status = SolveStatus.FALLBACK_PLAN
+        else:
+            tau = self._clip_command(np.zeros(N_INPUT), tau0)  # ramp to zero
+            status = SolveStatus.FALLBACK_NEUTRAL
+        self._z_warm = np.zeros(self.n_var)
+        self._plan_states = None
+        self._prepared = None
+        self.tau_prev = tau
+        return MpcResult(
+            tau=tau,
+            status=status,
+            osqp_status=why,
+            iterations=iterations,
+            solve_time_s=wall_s,
+            slack=0.0,
+            q_weights=self._q_last,
+            predicted_states=np.full((self.np_, N_STATE), np.nan),
+            delta_plan=np.zeros((self.nc, N_INPUT)),
+            active_input_bound=False,
+        )

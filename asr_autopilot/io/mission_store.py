@@ -1,0 +1,87 @@
+"""The mission in force, on disk: written atomically, reloaded on restart.
+
+One JSON file holds the items exactly as uploaded (integers stay integers, NaN params
+are written as null). Saving goes through :func:`asr_autopilot.io.atomic.write_text_atomic`,
+so a ``kill -9`` at any moment leaves the old mission or the new one, never a mix. A
+file that cannot be read or checked is set aside as ``<name>.corrupt`` and the robot
+starts with no mission, saying why (:attr:`MissionStore.load_warning`). Loading also
+deletes the temp file a save killed half way left behind.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, fields
+from pathlib import Path
+from typing import Any
+
+from asr_autopilot.errors import FormatError
+from asr_autopilot.io.atomic import remove_stale_temps, set_aside, write_text_atomic
+from asr_autopilot.mission.items import MissionItem, MissionItemError, check_mission
+
+STORE_VERSION = 1
+_FLOAT_FIELDS = ("param1", "param2", "param3", "param4", "z")
+
+
+class MissionStore:
+    """Load and save the mission at ``path`` (None: keep it in memory only)."""
+
+    def __init__(self, path: Path | None) -> None:
+        self.path = path
+        self.load_warning: str | None = None
+
+    def load(self) -> list[MissionItem]:
+        """The stored mission, or [] (with :attr:`load_warning` set if the file was bad)."""
+        if self.path is None:
+            return []
+        remove_stale_temps(self.path)  # left by a kill -9 mid-save
+        try:
+            text = self.path.read_text(encoding="utf-8")
+        except FileNotFoundError:
+            return []
+        except OSError as err:
+            self.load_warning = f"{self.path}: unreadable ({err}); no mission"
+            return []
+        try:
+            items = _parse(text)
+            check_mission(items)
+        except (ValueError, TypeError, KeyError, MissionItemError) as err:
+            self.load_warning = f"{self.path}: {err}; no mission, {set_aside(self.path)}"
+            return []
+        return items
+
+    def save(self, items: list[MissionItem]) -> None:
+        """Replace the stored mission with ``items`` (raises OSError if it cannot)."""
+        if self.path is None:
+            return
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        doc = {"version": STORE_VERSION, "items": [_row(item) for item in items]}
+        write_text_atomic(self.path, json.dumps(doc, indent=1) + "\n")
+
+
+def _row(item: MissionItem) -> dict[str, Any]:
+    row = asdict(item)
+    for name in _FLOAT_FIELDS:
+        if math.isnan(row[name]):
+            row[name] = None
+    return row
+
+
+def _parse(text: str) -> list[MissionItem]:
+    doc = json.loads(text)
+    if not isinstance(doc, dict) or doc.get("version") != STORE_VERSION:
+        raise FormatError(f"not a version {STORE_VERSION} mission file")
+    names = {f.name for f in fields(MissionItem)}
+    items = []
+    for row in doc["items"]:
+        if set(row) != names:
+            raise FormatError(f"item fields {sorted(row)} are not {sorted(names)}")
+        values: dict[str, Any] = {
+            k: (math.nan if v is None and k in _FLOAT_FIELDS else v) for k, v in row.items()
+        }
+        for k in names - set(_FLOAT_FIELDS):
+            if not isinstance(values[k], int):
+                raise FormatError(f"item field {k} = {values[k]!r}, want an integer")
+        items.append(MissionItem(**{k: values[k] for k in names}))
+    return items

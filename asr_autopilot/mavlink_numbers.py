@@ -1,0 +1,248 @@
+"""Every MAVLink number the project uses, named once.
+
+The values are those of pymavlink's generated ``common`` dialect (common.xml); this
+module writes them out instead of importing them so that the pure packages (mission,
+safety) can name a result code or a frame without importing pymavlink, which only
+:mod:`asr_autopilot.io` does. ``tests/unit/test_mavlink_numbers.py`` checks every member
+against pymavlink's own enum of the name given in :data:`PYMAVLINK_PREFIX`, so a number
+typed wrong here fails a test instead of confusing a ground station.
+
+:class:`CustomMode` is the one exception: HEARTBEAT.custom_mode is the autopilot's own
+numbering, so it has no pymavlink counterpart.
+"""
+
+from __future__ import annotations
+
+import enum
+from types import MappingProxyType
+
+
+class MavType(enum.IntEnum):
+    """MAV_TYPE: what a system is (HEARTBEAT.type)."""
+
+    GCS = 6
+    SUBMARINE = 12
+
+
+class MavAutopilot(enum.IntEnum):
+    """MAV_AUTOPILOT: which autopilot a system runs (HEARTBEAT.autopilot)."""
+
+    GENERIC = 0
+    INVALID = 8
+
+
+class MavState(enum.IntEnum):
+    """MAV_STATE: HEARTBEAT.system_status."""
+
+    BOOT = 1
+    STANDBY = 3
+    ACTIVE = 4
+    CRITICAL = 5
+    POWEROFF = 7
+
+
+class ModeFlag(enum.IntFlag):
+    """MAV_MODE_FLAG: the bits of HEARTBEAT.base_mode."""
+
+    CUSTOM_MODE_ENABLED = 1
+    AUTO_ENABLED = 4
+    GUIDED_ENABLED = 8
+    SAFETY_ARMED = 128
+
+
+class CustomMode(enum.IntEnum):
+    """HEARTBEAT.custom_mode of each mode (and MAV_CMD_DO_SET_MODE param2): our own."""
+
+    STANDBY = 0
+    HOLD = 1
+    MISSION = 2
+    TRACK = 3
+
+
+class ProtocolCapability(enum.IntFlag):
+    """MAV_PROTOCOL_CAPABILITY: AUTOPILOT_VERSION.capabilities."""
+
+    PARAM_FLOAT = 2
+    MISSION_INT = 4
+    COMMAND_INT = 8
+    MAVLINK2 = 8192
+    PARAM_ENCODE_C_CAST = 131072
+
+
+class SysStatusSensor(enum.IntFlag):
+    """MAV_SYS_STATUS_SENSOR: the sensor bits of SYS_STATUS."""
+
+    SENSOR_3D_GYRO = 1
+    SENSOR_3D_ACCEL = 2
+    SENSOR_3D_MAG = 4
+    SENSOR_ABSOLUTE_PRESSURE = 8
+    SENSOR_GPS = 32
+    SENSOR_MOTOR_OUTPUTS = 32768
+    AHRS = 2097152
+    SENSOR_BATTERY = 33554432
+    PREARM_CHECK = 268435456
+
+
+class MavResult(enum.IntEnum):
+    """MAV_RESULT: the result of a COMMAND_LONG / COMMAND_INT in COMMAND_ACK."""
+
+    ACCEPTED = 0
+    TEMPORARILY_REJECTED = 1
+    DENIED = 2
+    UNSUPPORTED = 3
+    FAILED = 4
+    IN_PROGRESS = 5
+    CANCELLED = 6
+    COMMAND_LONG_ONLY = 7
+    COMMAND_INT_ONLY = 8
+    COMMAND_UNSUPPORTED_MAV_FRAME = 9
+
+
+class Severity(enum.IntEnum):
+    """MAV_SEVERITY of a STATUSTEXT."""
+
+    EMERGENCY = 0
+    ALERT = 1
+    CRITICAL = 2
+    ERROR = 3
+    WARNING = 4
+    NOTICE = 5
+    INFO = 6
+    DEBUG = 7
+
+
+class MavCmd(enum.IntEnum):
+    """MAV_CMD: the commands sent or answered as COMMAND_LONG / COMMAND_INT."""
+
+    DO_SET_MODE = 176
+    DO_SET_MISSION_CURRENT = 224
+    MISSION_START = 300
+    COMPONENT_ARM_DISARM = 400
+    GET_HOME_POSITION = 410
+    SET_MESSAGE_INTERVAL = 511
+    REQUEST_MESSAGE = 512
+    REQUEST_AUTOPILOT_CAPABILITIES = 520
+
+
+class MissionCommand(enum.IntEnum):
+    """MAV_CMD: the commands the autopilot flies as mission items."""
+
+    NAV_WAYPOINT = 16
+    NAV_LOITER_TIME = 19
+    NAV_RETURN_TO_LAUNCH = 20
+    NAV_DELAY = 93
+    DO_JUMP = 177
+    DO_CHANGE_SPEED = 178
+
+
+class MavFrame(enum.IntEnum):
+    """MAV_FRAME values a mission item may use."""
+
+    GLOBAL = 0
+    LOCAL_NED = 1
+    MISSION = 2
+    GLOBAL_RELATIVE_ALT = 3
+    GLOBAL_INT = 5
+    GLOBAL_RELATIVE_ALT_INT = 6
+
+
+class MissionType(enum.IntEnum):
+    """MAV_MISSION_TYPE."""
+
+    MISSION = 0
+    FENCE = 1
+    RALLY = 2
+    ALL = 255
+
+
+class MissionResult(enum.IntEnum):
+    """MAV_MISSION_RESULT: the type field of MISSION_ACK."""
+
+    ACCEPTED = 0
+    ERROR = 1
+    UNSUPPORTED_FRAME = 2
+    UNSUPPORTED = 3
+    NO_SPACE = 4
+    INVALID = 5
+    INVALID_PARAM1 = 6
+    INVALID_PARAM2 = 7
+    INVALID_PARAM3 = 8
+    INVALID_PARAM4 = 9
+    INVALID_PARAM5_X = 10
+    INVALID_PARAM6_Y = 11
+    INVALID_PARAM7 = 12
+    INVALID_SEQUENCE = 13
+    DENIED = 14
+    OPERATION_CANCELLED = 15
+
+
+class ParamType(enum.IntEnum):
+    """MAV_PARAM_TYPE of a PARAM_VALUE / PARAM_SET."""
+
+    INT32 = 6
+    REAL32 = 9
+
+
+class Component(enum.IntEnum):
+    """MAV_COMPONENT: the component ids the project speaks as or to."""
+
+    ALL = 0
+    AUTOPILOT1 = 1
+    MISSIONPLANNER = 190
+
+
+class MessageId(enum.IntEnum):
+    """MAVLINK_MSG_ID: messages named by number (SET_MESSAGE_INTERVAL, REQUEST_MESSAGE)."""
+
+    HEARTBEAT = 0
+    SYS_STATUS = 1
+    GPS_RAW_INT = 24
+    SCALED_IMU = 26
+    SCALED_PRESSURE = 29
+    ATTITUDE = 30
+    LOCAL_POSITION_NED = 32
+    GLOBAL_POSITION_INT = 33
+    SERVO_OUTPUT_RAW = 36
+    NAV_CONTROLLER_OUTPUT = 62
+    SIM_STATE = 108
+    SCALED_PRESSURE2 = 137
+    SCALED_PRESSURE3 = 143
+    AUTOPILOT_VERSION = 148
+    HOME_POSITION = 242
+
+
+#: Channels RC_CHANNELS_OVERRIDE carries (MAVLink 2: chan1_raw .. chan18_raw).
+RC_OVERRIDE_CHANNELS = 18
+#: Longest STATUSTEXT.text, characters.
+STATUSTEXT_MAX_CHARS = 50
+#: Longest PARAM_VALUE.param_id, characters.
+PARAM_ID_MAX_LEN = 16
+
+#: Members of common.xml that pymavlink's generated dialect (2.4.50) does not have yet:
+#: their values are common.xml's, checked against pymavlink once it has them.
+NOT_IN_PYMAVLINK: frozenset[enum.Enum] = frozenset(
+    {MavResult.CANCELLED, MavResult.COMMAND_UNSUPPORTED_MAV_FRAME}
+)
+
+#: The name prefix of each enum's members in pymavlink's common dialect (None: ours).
+PYMAVLINK_PREFIX: MappingProxyType[type[enum.Enum], str | None] = MappingProxyType(
+    {
+        MavType: "MAV_TYPE_",
+        MavAutopilot: "MAV_AUTOPILOT_",
+        MavState: "MAV_STATE_",
+        ModeFlag: "MAV_MODE_FLAG_",
+        CustomMode: None,
+        ProtocolCapability: "MAV_PROTOCOL_CAPABILITY_",
+        SysStatusSensor: "MAV_SYS_STATUS_",
+        MavResult: "MAV_RESULT_",
+        Severity: "MAV_SEVERITY_",
+        MavCmd: "MAV_CMD_",
+        MissionCommand: "MAV_CMD_",
+        MavFrame: "MAV_FRAME_",
+        MissionType: "MAV_MISSION_TYPE_",
+        MissionResult: "MAV_MISSION_",
+        ParamType: "MAV_PARAM_TYPE_",
+        Component: "MAV_COMP_ID_",
+        MessageId: "MAVLINK_MSG_ID_",
+    }
+)

@@ -1,0 +1,2 @@
+"""Safety: the supervisor's modes, arming checks and failsafes. Pure: health in, decision
+out."""

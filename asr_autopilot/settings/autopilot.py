@@ -1,0 +1,261 @@
+"""The autopilot process's configuration: ``config/autopilot.toml``.
+
+One file names the controller preset it flies (``controller = "asr.toml"``, relative to
+it; the preset names the vehicle file) and holds what only the running process needs:
+link identities, what to read from the vehicle, telemetry rates, the built-in track,
+home, the estimator, the depth filter and the failsafes. An ``[mpc]`` table replaces
+keys of the preset's ``[mpc]`` (the preset file itself is left as the paper runs use
+it). Every table is optional; missing keys take the documented defaults.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from asr_autopilot.control.mpc import MpcSettings
+from asr_autopilot.errors import ConfigError
+from asr_autopilot.estimation import DepthFilterSettings, EkfSettings
+from asr_autopilot.guidance.mission_runner import MissionSettings
+from asr_autopilot.guidance.scenarios import SCENARIO_NAMES
+from asr_autopilot.safety.supervisor import FailsafeSettings
+from asr_autopilot.settings.config import (
+    ControllerConfig,
+    check_input_box,
+    check_keys,
+    load_controller,
+    read_toml,
+)
+from asr_autopilot.settings.schema import from_table, param, to_table
+
+PRESSURE_MESSAGES = ("scaled_pressure", "scaled_pressure2", "scaled_pressure3")
+"""The SCALED_PRESSURE instances a depth sensor can arrive in (ArduSub: an external
+Bar30 on the second barometer bus arrives as SCALED_PRESSURE2)."""
+
+
+@dataclass(frozen=True)
+class LinkSettings:
+    """Who the autopilot is on each link, and when a silent vehicle counts as lost."""
+
+    vehicle_system_id: int = param(
+        255,
+        unit="-",
+        doc="source system id on the vehicle link; ArduSub takes RC overrides only from "
+        "its SYSID_MYGCS (default 255)",
+        lo=1,
+        hi=255,
+    )
+    vehicle_component_id: int = param(
+        191,
+        unit="-",
+        doc="source component id on the vehicle link (191 = onboard computer)",
+        lo=0,
+        hi=255,
+    )
+    vehicle_target_system: int = param(
+        0,
+        unit="-",
+        doc="system id of the I/O board the overrides are for (0 = the first one heard)",
+        lo=0,
+        hi=255,
+    )
+    gcs_system_id: int = param(
+        1, unit="-", doc="system id the ground station sees this vehicle as", lo=1, hi=255
+    )
+    gcs_component_id: int = param(
+        1, unit="-", doc="component id of the autopilot (1 = MAV_COMP_ID_AUTOPILOT1)", lo=1, hi=255
+    )
+    vehicle_timeout_s: float = param(
+        1.0,
+        unit="s",
+        doc="wall time without any message from the vehicle before its link counts as down",
+        lo=0.0,
+        lo_open=True,
+        hi=60.0,
+    )
+    heartbeat_hz: float = param(
+        1.0, unit="Hz", doc="HEARTBEAT rate on both links (wall clock)", lo=0.1, hi=50.0
+    )
+    stream_request_period_s: float = param(
+        2.0,
+        unit="s",
+        doc="wall time between SET_MESSAGE_INTERVAL requests for a sensor stream not yet seen",
+        lo=0.1,
+        hi=600.0,
+    )
+
+
+@dataclass(frozen=True)
+class VehicleIoSettings:
+    """What the autopilot reads from the I/O board and asks it to send."""
+
+    pressure_message: str = param(
+        "scaled_pressure",
+        unit="-",
+        doc="which SCALED_PRESSURE instance carries the depth sensor",
+        choices=PRESSURE_MESSAGES,
+    )
+    heading_source: str = param(
+        "attitude",
+        unit="-",
+        doc="heading from the board's ATTITUDE yaw, or from the SCALED_IMU magnetometer",
+        choices=("attitude", "mag"),
+    )
+    min_fix_type: int = param(
+        3, unit="-", doc="GPS_RAW_INT fix_type a position fix needs (3 = 3D)", lo=2, hi=8
+    )
+    late_sample_s: float = param(
+        0.1,
+        unit="s",
+        doc="a sample older than the estimate by up to this is fused as if current; "
+        "older ones are dropped",
+        lo=0.0,
+        hi=1.0,
+    )
+    fix_reset_count: int = param(
+        10,
+        unit="fixes",
+        doc="consecutive position fixes the EKF's gate rejects before the position is "
+        "reset to the fix (the estimate, not the fixes, has gone astray)",
+        lo=1,
+        hi=10000,
+    )
+    turn_reset_count: int = param(
+        25,
+        unit="samples",
+        doc="consecutive heading or gyro samples the EKF's gate rejects before the heading "
+        "and yaw rate are reset to the sensors (0.5 s of a 50 Hz stream)",
+        lo=1,
+        hi=10000,
+    )
+    imu_hz: float = param(
+        50.0, unit="Hz", doc="SCALED_IMU rate requested from the board", lo=1.0, hi=1000.0
+    )
+    attitude_hz: float = param(
+        50.0, unit="Hz", doc="ATTITUDE rate requested from the board", lo=1.0, hi=1000.0
+    )
+    position_hz: float = param(
+        10.0, unit="Hz", doc="GPS_RAW_INT rate requested from the board", lo=0.1, hi=100.0
+    )
+    pressure_hz: float = param(
+        10.0, unit="Hz", doc="SCALED_PRESSURE rate requested from the board", lo=0.1, hi=100.0
+    )
+    battery_hz: float = param(
+        2.0, unit="Hz", doc="SYS_STATUS rate requested from the board", lo=0.1, hi=100.0
+    )
+
+
+@dataclass(frozen=True)
+class TelemetrySettings:
+    """Default rates of the ground-station streams, on vehicle time (0 = off).
+
+    MAV_CMD_SET_MESSAGE_INTERVAL changes them while the process runs.
+    """
+
+    attitude_hz: float = param(10.0, unit="Hz", doc="ATTITUDE", lo=0.0, hi=100.0)
+    global_position_hz: float = param(5.0, unit="Hz", doc="GLOBAL_POSITION_INT", lo=0.0, hi=100.0)
+    local_position_hz: float = param(10.0, unit="Hz", doc="LOCAL_POSITION_NED", lo=0.0, hi=100.0)
+    nav_controller_hz: float = param(10.0, unit="Hz", doc="NAV_CONTROLLER_OUTPUT", lo=0.0, hi=100.0)
+    sys_status_hz: float = param(1.0, unit="Hz", doc="SYS_STATUS", lo=0.0, hi=100.0)
+    home_position_hz: float = param(0.2, unit="Hz", doc="HOME_POSITION", lo=0.0, hi=100.0)
+    servo_output_hz: float = param(
+        5.0, unit="Hz", doc="SERVO_OUTPUT_RAW (the pulses commanded)", lo=0.0, hi=100.0
+    )
+
+
+@dataclass(frozen=True)
+class TrackSettings:
+    """The built-in trajectory of mode TRACK (parameter TRK_PATH)."""
+
+    path: str = param(
+        "line-y3",
+        unit="-",
+        doc="which of the paper's trajectories TRACK follows, about home",
+        choices=SCENARIO_NAMES,
+    )
+
+
+@dataclass(frozen=True)
+class HomeSettings:
+    """Where the local NED origin is."""
+
+    source: str = param(
+        "fix",
+        unit="-",
+        doc="fix: the mean of the first position fixes; config: lat_deg/lon_deg below",
+        choices=("fix", "config"),
+    )
+    lat_deg: float = param(0.0, unit="deg", doc="home latitude (source = config)", lo=-90, hi=90)
+    lon_deg: float = param(0.0, unit="deg", doc="home longitude (source = config)", lo=-180, hi=180)
+    fix_count: int = param(
+        10, unit="fixes", doc="fixes home is fitted to (source = fix)", lo=1, hi=1000
+    )
+
+
+@dataclass(frozen=True)
+class AutopilotConfig:
+    """Everything ``asr-autopilot`` runs with."""
+
+    controller: ControllerConfig
+    links: LinkSettings = field(default_factory=LinkSettings)
+    vehicle_io: VehicleIoSettings = field(default_factory=VehicleIoSettings)
+    telemetry: TelemetrySettings = field(default_factory=TelemetrySettings)
+    track: TrackSettings = field(default_factory=TrackSettings)
+    home: HomeSettings = field(default_factory=HomeSettings)
+    ekf: EkfSettings = field(default_factory=EkfSettings)
+    depth: DepthFilterSettings = field(default_factory=DepthFilterSettings)
+    failsafe: FailsafeSettings = field(default_factory=FailsafeSettings)
+    mission: MissionSettings = field(default_factory=MissionSettings)
+    source: str = ""
+
+
+_TABLES: dict[str, type] = {
+    "links": LinkSettings,
+    "vehicle_io": VehicleIoSettings,
+    "telemetry": TelemetrySettings,
+    "track": TrackSettings,
+    "home": HomeSettings,
+    "ekf": EkfSettings,
+    "depth": DepthFilterSettings,
+    "failsafe": FailsafeSettings,
+    "mission": MissionSettings,
+}
+
+
+def _with_mpc_overrides(
+    controller: ControllerConfig, overrides: Any, file: str
+) -> ControllerConfig:
+    """The controller preset with the keys of this file's [mpc] table replaced."""
+    if not isinstance(overrides, dict):
+        raise ConfigError(file, "mpc", f"want a table, got {overrides!r}")
+    if not overrides:
+        return controller
+    mpc = from_table(MpcSettings, {**to_table(controller.mpc), **overrides}, file, "mpc")
+    if controller.sim.actuator == "thrusters":
+        check_input_box(controller.vehicle, mpc, file)
+    return dataclasses.replace(controller, mpc=mpc)
+
+
+def load_autopilot(path: str | Path) -> AutopilotConfig:
+    """Read and validate an autopilot file and the controller (and vehicle) it names."""
+    path = Path(path)
+    file = str(path)
+    doc = read_toml(path)
+    check_keys(doc, {"controller", "mpc", *_TABLES}, file)
+    ref = doc.get("controller", "asr.toml")
+    if not isinstance(ref, str):
+        raise ConfigError(file, "controller", f"want a file name, got {ref!r}")
+    controller_path = path.parent / ref
+    if not controller_path.is_file():
+        raise ConfigError(
+            file,
+            "controller",
+            f"no controller file at {controller_path} (names are relative to this file)",
+        )
+    controller = _with_mpc_overrides(load_controller(controller_path), doc.get("mpc", {}), file)
+    tables: dict[str, Any] = {
+        key: from_table(cls, doc.get(key, {}), file, key) for key, cls in _TABLES.items()
+    }
+    return AutopilotConfig(controller=controller, source=file, **tables)

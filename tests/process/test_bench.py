@@ -1,0 +1,68 @@
+"""tools/bench_mpc.py runs, reports its fields, and both controllers agree.
+
+Only correctness is asserted here; the speed figures are for the README, measured by
+running the tool, never in a timed test.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def test_bench_reports_json_and_the_baseline_solves_the_same_qp() -> None:
+    proc = subprocess.run(
+        [
+            sys.executable,
+            str(ROOT / "tools" / "bench_mpc.py"),
+            "--json",
+            "--steps",
+            "120",
+            "--baseline-steps",
+            "40",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+        cwd=ROOT,
+    )
+    assert proc.returncode == 0, proc.stderr
+    report = json.loads(proc.stdout)
+    assert set(report) >= {"median_us", "p99_us", "baseline_median_us", "ratio"}
+    assert report["median_us"] > 0 and report["baseline_median_us"] > 0
+    assert report["ratio"] == report["baseline_median_us"] / report["median_same_steps_us"]
+    # Same QP, same tolerances: the commands differ by solver tolerance only.
+    assert report["max_command_difference"] < 5e-3
+
+
+def test_fast_and_textbook_controllers_agree_when_solved_tightly() -> None:
+    # The fast formulation (in-place updates, speed rows at steps 1..Nc and Np only) and
+    # the loop-by-loop textbook one (speed rows at every step) are the same QP: solved
+    # to 1e-10, their commands agree to 1e-6 N along a closed-loop run.
+    proc = subprocess.run(
+        [
+            sys.executable,
+            str(ROOT / "tools" / "bench_mpc.py"),
+            "--json",
+            "--steps",
+            "60",
+            "--baseline-steps",
+            "60",
+            "--eps",
+            "1e-10",
+            "--agree",
+            "1e-6",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+        cwd=ROOT,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout)["max_command_difference"] < 1e-6

@@ -1,0 +1,296 @@
+"""Missions against the running autopilot, real processes on 127.0.0.1: round trips
+exact to the integer, refusals, a cancelled upload, a lossy link, a restart, MAVProxy's
+``wp load`` / ``wp save``, and a mission flown in SITL reaching every waypoint."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import select
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from asr_autopilot.gcs.mission_client import MissionClient, MissionRefusedError
+from asr_autopilot.gcs.mission_files import read_mission
+from asr_autopilot.geodesy import ned_to_geodetic
+from asr_autopilot.io.links import free_udp_port
+from asr_autopilot.io.mission_store import MissionStore
+from asr_autopilot.mavlink_numbers import MavFrame, MissionCommand, MissionResult
+from asr_autopilot.mission.items import MissionItem, item_fields
+from sitl.truth import read_truth
+from tests.harness.stack import Stack, running_stack
+from tests.harness.udp_proxy import Faults
+from tests.process.test_recording import _columns as rrd_columns
+
+HOME = (47.3977419, 8.5455938)
+
+
+def global_wp(
+    seq: int, north_m: float, east_m: float, home: tuple[float, float] = HOME, **kw: float
+) -> MissionItem:
+    lat, lon = ned_to_geodetic(north_m, east_m, *home)
+    return MissionItem(
+        seq=seq,
+        frame=MavFrame.GLOBAL_RELATIVE_ALT_INT,
+        command=MissionCommand.NAV_WAYPOINT,
+        x=int(lat * 1e7),
+        y=int(lon * 1e7),
+        z=-0.5,
+        **kw,  # type: ignore[arg-type]
+    )
+
+
+def ardupilot_style() -> list[MissionItem]:
+    home = MissionItem(
+        seq=0,
+        frame=MavFrame.GLOBAL_INT,
+        command=MissionCommand.NAV_WAYPOINT,
+        current=1,
+        x=473977419,
+        y=85455938,
+        z=488.0,
+    )
+    return [
+        home,
+        global_wp(1, 2.0, 0.0, param2=0.3),
+        MissionItem(
+            seq=2,
+            frame=MavFrame.MISSION,
+            command=MissionCommand.DO_CHANGE_SPEED,
+            param1=1.0,
+            param2=0.25,
+            param3=-1.0,
+        ),
+        global_wp(3, 2.0, 2.0, param1=math.nan, param2=math.nan, param4=math.nan),
+        MissionItem(
+            seq=4, frame=MavFrame.MISSION, command=MissionCommand.DO_JUMP, param1=1, param2=2
+        ),
+        MissionItem(
+            seq=5,
+            frame=MavFrame.LOCAL_NED,
+            command=MissionCommand.NAV_LOITER_TIME,
+            param1=3.0,
+            x=12345,
+            y=-6789,
+            z=0.5,
+        ),
+        MissionItem(seq=6, frame=MavFrame.MISSION, command=MissionCommand.NAV_RETURN_TO_LAUNCH),
+    ]
+
+
+def px4_style() -> list[MissionItem]:
+    return [global_wp(0, 1.0, 1.0), global_wp(1, -1.0, 1.0, param1=2.0)]
+
+
+def same(a: list[MissionItem], b: list[MissionItem]) -> bool:
+    """Equal field for field: the integers exactly, the params and z as the float32 the
+    wire carries them (NaN equal to NaN)."""
+
+    def key(item: MissionItem) -> tuple[object, ...]:
+        out: list[object] = []
+        for value in dataclasses.astuple(item):
+            if isinstance(value, float):
+                out.append("nan" if math.isnan(value) else float(np.float32(value)))
+            else:
+                out.append(int(value))
+        return tuple(out)
+
+    return [key(i) for i in a] == [key(i) for i in b]
+
+
+def client(stack: Stack) -> MissionClient:
+    stack.gcs.wait_for("HEARTBEAT", 30.0, lambda m: m.src_system == 1)
+    return MissionClient(stack.gcs.link, system_id=255, target_system=1)
+
+
+def test_uploads_with_and_without_a_home_item_download_exact_to_the_integer(tmp_path: Path) -> None:
+    with running_stack(tmp_path, ["--duration", "60"]) as stack:
+        c = client(stack)
+        for items in (ardupilot_style(), px4_style()):
+            c.upload(items)
+            assert same(c.download(), items)
+        assert same(MissionStore(tmp_path / "mission.json").load(), px4_style())
+        c.clear()
+        assert c.download() == []
+
+
+def test_a_bad_item_or_a_cancelled_upload_leaves_the_old_mission(tmp_path: Path) -> None:
+    with running_stack(tmp_path, ["--duration", "60"]) as stack:
+        c = client(stack)
+        c.upload(px4_style())
+        bad = [global_wp(0, 1.0, 0.0), MissionItem(seq=1, frame=MavFrame.MISSION, command=31337)]
+        with pytest.raises(MissionRefusedError) as err:
+            c.upload(bad)
+        assert err.value.result == MissionResult.UNSUPPORTED
+        assert err.value.vehicle_text is not None and "31337" in err.value.vehicle_text
+        # A transfer the ground station cancels half way: MISSION_COUNT, one item, then
+        # MISSION_ACK(OPERATION_CANCELLED).
+        gcs = stack.gcs
+        link = gcs.link
+        start = len(gcs.heard.of("MISSION_REQUEST_INT"))
+        link.send("mission_count", target_system=1, target_component=1, count=3, mission_type=0)
+        gcs.wait_for("MISSION_REQUEST_INT", 5.0, lambda m: m.fields["seq"] == 0, since=start)
+        item = global_wp(0, 5.0, 5.0)
+        link.send("mission_item_int", target_system=1, target_component=1, **item_fields(item))
+        gcs.wait_for("MISSION_REQUEST_INT", 5.0, lambda m: m.fields["seq"] == 1, since=start)
+        link.send(
+            "mission_ack",
+            target_system=1,
+            target_component=1,
+            type=MissionResult.OPERATION_CANCELLED,
+            mission_type=0,
+        )
+        gcs.until(lambda: any("cancelled" in t for t in gcs.heard.texts()), 5.0, what="cancel text")
+        assert same(c.download(), px4_style())
+
+
+def test_an_upload_through_a_link_losing_30_percent_both_ways_completes(tmp_path: Path) -> None:
+    items = [global_wp(i, float(i % 4), float(i // 4), param2=0.3) for i in range(12)]
+    with running_stack(tmp_path, ["--duration", "120"], gcs_faults=Faults(drop=0.3)) as stack:
+        proxy = stack.proxy
+        assert proxy is not None
+        stack.gcs.wait_for("HEARTBEAT", 30.0, lambda m: m.src_system == 1)
+        # A ground station on a bad link retries more and sooner than the defaults: each
+        # exchange then fails 20 times in a row with probability 0.51^21, about 1e-6.
+        c = MissionClient(stack.gcs.link, system_id=255, target_system=1, timeout_s=0.5, retries=20)
+        c.upload(items)
+        assert proxy.counters[True].dropped > 3 and proxy.counters[False].dropped > 3
+        proxy.faults = proxy.back_faults = Faults()  # read it back over a clean link
+        assert same(c.download(), items)
+
+
+def test_the_mission_survives_a_restart(tmp_path: Path) -> None:
+    with running_stack(tmp_path, ["--duration", "60"]) as stack:
+        client(stack).upload(ardupilot_style())
+    with running_stack(tmp_path, ["--duration", "60"]) as stack:
+        assert same(client(stack).download(), ardupilot_style())
+
+
+class MavProxyConsole:
+    """A running MAVProxy, driven through its console."""
+
+    def __init__(self, proc: subprocess.Popen[str]) -> None:
+        self.proc = proc
+
+    def say(self, command: str, answer: str, timeout_s: float = 30.0) -> list[str]:
+        """Type ``command``; its output lines up to the first containing ``answer``."""
+        assert self.proc.stdin is not None
+        self.proc.stdin.write(command + "\n")
+        self.proc.stdin.flush()
+        return _read_until(self.proc, answer, timeout_s)
+
+
+@contextmanager
+def mavproxy(
+    tmp_path: Path, port: int, modules: str = "wp,cmdlong,param"
+) -> Iterator[MavProxyConsole]:
+    """MAVProxy listening on udpin:127.0.0.1:``port`` with ``modules``, once it has
+    detected vehicle 1:1; killed on the way out."""
+    proc = subprocess.Popen(
+        [
+            str(Path(sys.executable).parent / "mavproxy.py"),
+            f"--master=udpin:127.0.0.1:{port}",
+            f"--state-basedir={tmp_path}",
+            f"--default-modules={modules}",
+        ],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        cwd=tmp_path,
+    )
+    try:
+        _read_until(proc, "Detected vehicle 1:1", 30.0)
+        yield MavProxyConsole(proc)
+    finally:
+        proc.kill()  # its threads outlive SIGTERM; nothing of it is needed any more
+        proc.wait(timeout=10)
+        if proc.stdout is not None:
+            proc.stdout.close()
+
+
+def _read_until(proc: subprocess.Popen[str], want: str, timeout_s: float) -> list[str]:
+    """MAVProxy's output lines up to the first containing ``want`` (deadline in wall time)."""
+    assert proc.stdout is not None
+    lines: list[str] = []
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        ready, _, _ = select.select([proc.stdout], [], [], deadline - time.monotonic())
+        if not ready:
+            break
+        line = proc.stdout.readline()
+        if not line:
+            break
+        lines.append(line)
+        if want in line:
+            return lines
+    raise AssertionError(f"MAVProxy never said {want!r}; it said:\n{''.join(lines)}")
+
+
+def test_mavproxy_loads_and_saves_a_waypoint_file_against_the_autopilot(tmp_path: Path) -> None:
+    mp_port = free_udp_port()
+    plan = tmp_path / "square.waypoints"
+    plan.write_text(
+        "QGC WPL 110\n"
+        "0\t1\t0\t16\t0\t0\t0\t0\t47.397742\t8.545594\t488.000000\t1\n"
+        "1\t0\t3\t16\t0.000000\t0.300000\t0.000000\t0.000000\t47.397760\t8.545600\t-1.000000\t1\n"
+        "2\t0\t3\t16\t2.000000\t0.300000\t0.000000\t0.000000\t47.397780\t8.545620\t-1.000000\t1\n"
+        "3\t0\t2\t178\t1.000000\t0.250000\t-1.000000\t0.000000\t0.000000\t0.000000\t0.000000\t1\n",
+        encoding="utf-8",
+    )
+    saved = tmp_path / "saved.waypoints"
+    with (
+        running_stack(tmp_path, ["--duration", "120"], ["--gcs", f"udpout:127.0.0.1:{mp_port}"]),
+        mavproxy(tmp_path, mp_port) as console,
+    ):
+        console.say(f"wp load {plan}", "Got MISSION_ACK: TYPE_MISSION: ACCEPTED")
+        console.say(f"wp save {saved}", f"Saved 4 waypoints to {saved}")
+    loaded = read_mission(plan).items
+    assert same(MissionStore(tmp_path / "mission.json").load(), loaded)
+    assert same(read_mission(saved).items, loaded)
+
+
+def test_a_mission_flown_in_sitl_reaches_every_waypoint_within_its_radius(tmp_path: Path) -> None:
+    radius_m = 0.3
+    rrd = tmp_path / "mission.rrd"
+    with running_stack(tmp_path, ["--duration", "150"], ["--rrd", str(rrd)]) as stack:
+        gcs = stack.gcs
+        c = client(stack)
+        home_msg = gcs.wait_for("HOME_POSITION", 60.0, since=0)
+        home = (home_msg.fields["latitude"] * 1e-7, home_msg.fields["longitude"] * 1e-7)
+        legs = [(1.5, 0.0), (1.5, 1.5), (0.0, 1.5)]
+        items = [global_wp(i, n, e, home, param2=radius_m) for i, (n, e) in enumerate(legs)]
+        items.append(global_wp(3, 0.0, 0.0, home, param1=2.0, param2=radius_m))
+        c.upload(items)
+        # Both are refused until the EKF has converged and home is known.
+        gcs.until(lambda: gcs.set_mode("mission", 5.0) == 0, 60.0, what="MISSION accepted")
+        gcs.until(lambda: gcs.arm(5.0) == 0, 60.0, what="arming accepted")
+        gcs.until(lambda: "Mission complete" in gcs.heard.texts(), 120.0, what="the mission's end")
+        reached = [int(m.fields["seq"]) for m in gcs.heard.of("MISSION_ITEM_REACHED")]
+        flown = [m for m in gcs.heard.of("MISSION_CURRENT") if int(m.fields["total"]) == 4]
+        stack.autopilot.terminate()
+        stack.autopilot.wait(10)
+        err = stack.autopilot.stderr.read() if stack.autopilot.stderr else ""
+        assert reached == [0, 1, 2, 3], (reached, err)
+        assert sorted({int(m.fields["seq"]) for m in flown}) == [0, 1, 2, 3], (
+            [m.fields for m in flown],
+            err,
+        )
+    # the recording has the mission's events and waypoints
+    data = rrd_columns(rrd)
+    texts = [t for row in data["/events"]["TextLog:text"] for t in row]
+    assert [t for t in texts if "reached" in t] == [f"mission item {i} reached" for i in range(4)]
+    assert "Mission complete" in texts
+    assert len(data["/plan/waypoints"]["Points2D:positions"][-1]) == 4
+    truth = read_truth(stack.truth)
+    track = np.column_stack([truth["north_m"], truth["east_m"]])
+    for n, e in [*legs, (0.0, 0.0)]:
+        closest = float(np.min(np.hypot(track[:, 0] - n, track[:, 1] - e)))
+        assert closest < radius_m, (n, e, closest)

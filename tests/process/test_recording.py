@@ -1,0 +1,137 @@
+"""The Rerun log of asr-autopilot: a lockstep SITL run recorded to an .rrd, read back with
+Rerun's own reader; and no Rerun at all when the flags are not given."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from rerun.chunk import RrdReader
+
+from asr_autopilot.cli.autopilot import _parser
+from asr_autopilot.settings.autopilot import load_autopilot
+from asr_autopilot.settings.config import config_dir
+from tests.harness.stack import running_stack
+
+DURATION_S = 12.0
+PWM_MIN_US, PWM_MAX_US = 1100, 1900
+
+
+def _columns(path: Path) -> dict[str, dict[str, list[Any]]]:
+    """entity path -> component column -> values of every row (vehicle_time rows only)."""
+    out: dict[str, dict[str, list[Any]]] = defaultdict(lambda: defaultdict(list))
+    for chunk in RrdReader(path).stream().to_chunks():
+        if "vehicle_time" not in chunk.timeline_names:
+            continue
+        batch = chunk.to_record_batch()
+        for name in batch.schema.names:
+            if name in ("rerun.controls.RowId", "log_time"):
+                continue
+            column = batch.column(name)
+            values = column.cast("int64") if name == "vehicle_time" else column
+            out[chunk.entity_path][name].extend(values.to_pylist())
+    return out
+
+
+def test_a_lockstep_run_is_recorded_with_its_plan_errors_and_actuators(tmp_path: Path) -> None:
+    rrd = tmp_path / "run.rrd"
+    horizon = load_autopilot(config_dir() / "autopilot.toml").controller.mpc.prediction_horizon
+    with running_stack(
+        tmp_path, ["--duration", str(DURATION_S)], autopilot_args=["--rrd", str(rrd)]
+    ) as stack:
+        stack.engage("line-y3")
+        stack.wait_sitl()
+        stack.autopilot.terminate()  # SIGTERM: the node's shutdown closes the recording
+        assert stack.autopilot.wait(timeout=10) == 0
+    assert rrd.stat().st_size > 0
+    data = _columns(rrd)
+
+    xte = np.array([v[0] for v in data["/errors/cross_track_m"]["Scalars:scalars"]])
+    assert len(xte) > 20, f"want cross-track samples, got {len(xte)}"
+    assert np.all(np.isfinite(xte)) and np.max(np.abs(xte)) < 5.0, f"got {xte.min(), xte.max()}"
+
+    heading = np.array([v[0] for v in data["/errors/heading_rad"]["Scalars:scalars"]])
+    assert np.all(np.abs(heading) <= np.pi + 1e-9)
+
+    times = np.array(data["/errors/cross_track_m"]["vehicle_time"]) * 1e-9
+    assert np.all(np.diff(times) > 0) and 0.0 < times[-1] <= DURATION_S + 0.1
+
+    predicted = data["/plan/predicted"]["LineStrips2D:strips"]
+    assert predicted and all(len(row[0]) == horizon for row in predicted), "want Np points"
+    reference = data["/plan/reference"]["LineStrips2D:strips"]
+    assert reference and all(len(row[0]) == horizon for row in reference)
+    # line-y3 is the line east = 3 m (plan x = east): the reference window lies on it.
+    assert abs(reference[-1][0][-1][0] - 3.0) < 0.5, f"want x = east near 3, got {reference[-1]}"
+
+    pwm = np.array(data["/actuators/pwm_us"]["Scalars:scalars"])
+    assert pwm.shape[1] == 4
+    assert np.all((pwm >= PWM_MIN_US) & (pwm <= PWM_MAX_US))
+    assert np.any(pwm != 1500), "the thrusters never moved"
+    tau = np.array(data["/actuators/tau"]["Scalars:scalars"])
+    assert tau.shape[1] == 2 and np.all(np.isfinite(tau))
+    thrust = np.array(data["/actuators/thrust_n"]["Scalars:scalars"])
+    assert thrust.shape == pwm.shape and np.max(np.abs(thrust)) < 5.0
+
+    solve_ms = np.array([v[0] for v in data["/solver/time_ms"]["Scalars:scalars"]])
+    assert np.all((solve_ms >= 0.0) & (solve_ms < 1000.0))
+    status = {v[0] for v in data["/solver/status"]["Scalars:scalars"]}
+    assert 0.0 in status  # solved, most of the time
+    q = np.array(data["/solver/q_weights"]["Scalars:scalars"])
+    assert q.shape[1] == 5 and np.all(q > 0.0)
+
+    estimate = data["/plan/estimate"]["Points2D:positions"]
+    assert estimate and all(np.all(np.isfinite(row[0])) for row in estimate)
+    ellipse = np.array(data["/plan/covariance"]["LineStrips2D:strips"][-1][0])
+    centre = np.array(estimate[-1][0])
+    assert np.allclose(ellipse[0], ellipse[-1]), "a closed ellipse"
+    assert 0.0 < np.max(np.linalg.norm(ellipse - centre, axis=1)) < 10.0
+
+    # the SITL's true position beside the estimate (plan x = east, y = -north)
+    arrows = data["/plan/heading"]["Arrows2D:vectors"]
+    assert arrows and all(abs(np.linalg.norm(row[0]) - 0.3) < 1e-6 for row in arrows)
+    assert data["/plan/true_heading"]["Arrows2D:vectors"]
+    truth = np.array([row[0] for row in data["/plan/truth"]["Points2D:positions"]])
+    assert len(truth) > 20 and np.all(np.isfinite(truth))
+    assert np.linalg.norm(truth[-1] - centre) < 0.3  # the estimate is near the truth
+    # the EKF's innovations: heading (rad) and position (m) small once converged
+    heading = np.array(data["/ekf/innovation/heading"]["Scalars:scalars"])[-50:]
+    assert np.all(np.abs(heading) < 0.5)
+    position = np.array(data["/ekf/innovation/position"]["Scalars:scalars"])[-20:]
+    assert position.shape[1] == 2 and np.all(np.abs(position) < 0.5)
+
+    texts = [t for row in data["/events"]["TextLog:text"] for t in row]
+    assert any("Armed" in t for t in texts), f"want 'Armed' in the text log, got {texts}"
+    assert any("mode TRACK, armed" in t for t in texts), texts
+
+
+_PROBE = """
+import sys
+from asr_autopilot.cli.autopilot import _parser, _recording
+from asr_autopilot.settings.config import config_dir
+from asr_autopilot.settings.autopilot import load_autopilot
+import asr_autopilot.node.node
+config = load_autopilot(config_dir() / "autopilot.toml")
+args = _parser().parse_args(["--vehicle", "udpout:127.0.0.1:9"])
+assert _recording(args, config) is None
+print(sorted(m for m in sys.modules if m.startswith(("rerun", "asr_autopilot.io.recording"))))
+"""
+
+
+def test_without_the_flags_there_is_no_recording_and_rerun_is_not_imported() -> None:
+    out = subprocess.run(
+        [sys.executable, "-c", _PROBE], capture_output=True, text=True, check=True, timeout=60
+    )
+    assert out.stdout.strip() == "[]", f"want no rerun module, got {out.stdout}"
+
+
+def test_rerun_connect_defaults_to_the_viewers_address() -> None:
+    args = _parser().parse_args(["--vehicle", "udpout:127.0.0.1:9", "--rerun-connect"])
+    assert args.rerun_connect == "default" and args.rrd is None
+    args = _parser().parse_args(
+        ["--vehicle", "udpout:127.0.0.1:9", "--rerun-connect", "rerun+http://10.0.0.2:9876/proxy"]
+    )
+    assert args.rerun_connect == "rerun+http://10.0.0.2:9876/proxy"

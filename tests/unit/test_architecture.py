@@ -1,0 +1,173 @@
+"""The package map of DESIGN.md, checked on the imports of every module.
+
+Pure packages (control, estimation, guidance, mission, safety) import no I/O layer, no
+clock and no MAVLink or Rerun library; sitl/ shares only settings, the PWM map, the
+allocation and the I/O layer with the autopilot; only io/ imports pymavlink or rerun;
+no module imports itself round a cycle; node/ holds wiring, no class over 300 lines.
+"""
+
+from __future__ import annotations
+
+import ast
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+PACKAGE = ROOT / "asr_autopilot"
+PURE = ("control", "estimation", "guidance", "mission", "safety")
+#: What a pure package may not import (module prefixes).
+NOT_IN_PURE = (
+    "asr_autopilot.io",
+    "asr_autopilot.node",
+    "asr_autopilot.cli",
+    "asr_autopilot.gcs",
+    "asr_autopilot.sim",
+    "pymavlink",
+    "rerun",
+    "socket",
+    "time",
+    "serial",
+    "subprocess",
+)
+#: The tiny shared leaves at the top of the package: anyone may import them.
+LEAVES = (
+    "asr_autopilot.errors",
+    "asr_autopilot.angles",
+    "asr_autopilot.geodesy",
+    "asr_autopilot.mavlink_numbers",
+)
+#: What sitl/ may use of asr_autopilot besides the leaves.
+SITL_ALLOWED = (
+    "asr_autopilot.settings",
+    "asr_autopilot.control.pwm",
+    "asr_autopilot.control.allocation",
+    "asr_autopilot.io",
+)
+NODE_CLASS_MAX_LINES = 300
+
+
+def module_name(path: Path) -> str:
+    parts = list(path.relative_to(ROOT).with_suffix("").parts)
+    if parts[-1] == "__init__":
+        parts.pop()
+    return ".".join(parts)
+
+
+def imports_of(path: Path) -> set[str]:
+    """Absolute names of every module ``path`` imports (relative imports resolved)."""
+    names: set[str] = set()
+    package = module_name(path).rsplit(".", 0 if path.name == "__init__.py" else 1)[0]
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.Import):
+            names.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                anchor = package.split(".")
+                anchor = anchor[: len(anchor) - node.level + 1]
+                base = ".".join([*anchor, base] if base else anchor)
+            names.add(base)
+            # ``from asr_autopilot.io import telemetry`` imports a module too.
+            names.update(f"{base}.{alias.name}" for alias in node.names)
+    return names
+
+
+def sources(*folders: str) -> Iterator[Path]:
+    for folder in folders:
+        yield from sorted((ROOT / folder).rglob("*.py"))
+
+
+def within(name: str, prefixes: tuple[str, ...]) -> bool:
+    return any(name == p or name.startswith(p + ".") for p in prefixes)
+
+
+def project_modules() -> dict[str, Path]:
+    return {module_name(p): p for p in sources("asr_autopilot", "sitl")}
+
+
+@pytest.mark.parametrize("package", PURE)
+def test_pure_packages_import_no_io_clock_or_mavlink(package: str) -> None:
+    for path in sources(f"asr_autopilot/{package}"):
+        bad = sorted(n for n in imports_of(path) if within(n, NOT_IN_PURE))
+        assert not bad, f"{path.relative_to(ROOT)} imports {bad}"
+
+
+def test_sitl_imports_only_settings_pwm_allocation_and_io() -> None:
+    allowed = SITL_ALLOWED + LEAVES
+    for path in sources("sitl"):
+        used = {n for n in imports_of(path) if n.startswith("asr_autopilot.")}
+        bad = sorted(n for n in used if not within(n, allowed))
+        assert not bad, f"{path.relative_to(ROOT)} imports {bad}"
+
+
+def test_the_autopilot_never_imports_sitl() -> None:
+    for path in sources("asr_autopilot"):
+        assert not any(n.split(".")[0] == "sitl" for n in imports_of(path)), path
+
+
+@pytest.mark.parametrize("library", ["pymavlink", "rerun"])
+def test_only_the_io_package_imports_pymavlink_and_rerun(library: str) -> None:
+    for path in sources("asr_autopilot", "sitl"):
+        uses = any(within(n, (library,)) for n in imports_of(path))
+        in_io = path.is_relative_to(PACKAGE / "io")
+        assert in_io or not uses, f"{path.relative_to(ROOT)} imports {library}"
+
+
+def test_only_the_recording_imports_rerun_within_io() -> None:
+    users = sorted(
+        path.name
+        for path in sources("asr_autopilot", "sitl")
+        if any(within(n, ("rerun",)) for n in imports_of(path))
+    )
+    assert users == ["recording.py"], users
+
+
+def test_no_import_cycles_between_project_modules() -> None:
+    modules = project_modules()
+    graph = {
+        name: {n for n in imports_of(path) if n in modules and n != name}
+        for name, path in modules.items()
+    }
+    # A package's __init__ imported for a submodule is not an edge back to it.
+    for name, deps in graph.items():
+        graph[name] = {d for d in deps if not name.startswith(d + ".")}
+    state: dict[str, int] = {}
+    stack: list[str] = []
+
+    def visit(name: str) -> None:
+        state[name] = 1
+        stack.append(name)
+        for dep in sorted(graph[name]):
+            if state.get(dep) == 1:
+                cycle = [*stack[stack.index(dep) :], dep]
+                raise AssertionError("import cycle: " + " -> ".join(cycle))
+            if dep not in state:
+                visit(dep)
+        stack.pop()
+        state[name] = 2
+
+    for name in sorted(graph):
+        if name not in state:
+            visit(name)
+
+
+def test_the_top_of_the_package_holds_only_the_shared_leaves() -> None:
+    loose = sorted(
+        f"asr_autopilot.{p.stem}" for p in PACKAGE.glob("*.py") if p.name != "__init__.py"
+    )
+    assert loose == sorted(LEAVES), loose
+    for name in LEAVES:
+        path = PACKAGE / (name.rsplit(".", 1)[1] + ".py")
+        used = {n for n in imports_of(path) if n.startswith("asr_autopilot")}
+        assert not used, f"a leaf imports nothing of the project: {name} imports {used}"
+
+
+def test_no_class_in_node_is_over_300_lines() -> None:
+    for path in sources("asr_autopilot/node"):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.ClassDef):
+                assert node.end_lineno is not None
+                lines = node.end_lineno - node.lineno + 1
+                assert lines <= NODE_CLASS_MAX_LINES, f"{path.name}: {node.name} is {lines} lines"
