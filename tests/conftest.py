@@ -1,9 +1,11 @@
 """The test layers: each test is marked by the folder it lives in.
 
-``tests/unit`` (pure: no sockets, no subprocesses), ``tests/process`` (real processes
-and sockets on 127.0.0.1), ``tests/stress`` (fuzzing, faults, kill -9, the soak). So
-``pytest tests/unit`` runs the fast layer and ``pytest -m "not stress"`` all but the
-stress layer; plain ``pytest`` runs everything, as CI does.
+``tests/unit`` (pure and fast: no sockets, no subprocesses, under a minute),
+``tests/long`` (pure, but minutes: closed-loop runs, Monte Carlo, large property
+searches), ``tests/process`` (real processes and sockets on 127.0.0.1), ``tests/stress``
+(fuzzing, link faults, kill -9, the soak). So ``pytest tests/unit`` runs the fast layer
+and ``pytest -m "not stress"`` all but the stress layer; plain ``pytest`` runs
+everything, as CI does.
 """
 
 from __future__ import annotations
@@ -12,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-LAYERS = ("unit", "process", "stress")
+LAYERS = ("unit", "long", "process", "stress")
 HERE = Path(__file__).resolve().parent
 
 

@@ -2,9 +2,9 @@
 
     python tools/fuzz.py [--examples N] [--seeds K] [--first-seed S] [-- PYTEST ARGS]
 
-``tests/test_fuzz_handlers.py`` (hypothesis, in process) runs with
+``tests/stress/test_fuzz_handlers.py`` (hypothesis, in process) runs with
 ``ASR_FUZZ_EXAMPLES=N`` (the CI budgets are written for 100; 5000 runs 50 times as
-many examples), then ``tests/test_fuzz_wire.py`` (the real processes over UDP) once per
+many examples), then ``tests/stress/test_fuzz_wire.py`` (the real processes over UDP) once per
 seed S .. S+K-1 with ``ASR_FUZZ_SEED`` and the same scale for its datagram count.
 Exit status 0 when every run passed.
 """
@@ -37,11 +37,11 @@ def main(argv: list[str] | None = None) -> int:
     env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(ROOT), env.get("PYTHONPATH")]))
     failed: list[str] = []
     start = time.monotonic()
-    if _pytest(["tests/test_fuzz_handlers.py"], env, args.pytest_args) != 0:
+    if _pytest(["tests/stress/test_fuzz_handlers.py"], env, args.pytest_args) != 0:
         failed.append("handlers")
     for seed in range(args.first_seed, args.first_seed + args.seeds):
         wire_env = {**env, "ASR_FUZZ_SEED": str(seed)}
-        if _pytest(["tests/test_fuzz_wire.py", "-s"], wire_env, args.pytest_args) != 0:
+        if _pytest(["tests/stress/test_fuzz_wire.py", "-s"], wire_env, args.pytest_args) != 0:
             failed.append(f"wire seed {seed}")
     took = time.monotonic() - start
     print(

@@ -5,36 +5,18 @@ from __future__ import annotations
 
 import subprocess
 import sys
-from collections import defaultdict
 from pathlib import Path
-from typing import Any
 
 import numpy as np
-from rerun.chunk import RrdReader
 
 from asr_autopilot.cli.autopilot import _parser
 from asr_autopilot.settings.autopilot import load_autopilot
 from asr_autopilot.settings.config import config_dir
+from tests.harness.rrd import columns as _columns
 from tests.harness.stack import running_stack
 
 DURATION_S = 12.0
 PWM_MIN_US, PWM_MAX_US = 1100, 1900
-
-
-def _columns(path: Path) -> dict[str, dict[str, list[Any]]]:
-    """entity path -> component column -> values of every row (vehicle_time rows only)."""
-    out: dict[str, dict[str, list[Any]]] = defaultdict(lambda: defaultdict(list))
-    for chunk in RrdReader(path).stream().to_chunks():
-        if "vehicle_time" not in chunk.timeline_names:
-            continue
-        batch = chunk.to_record_batch()
-        for name in batch.schema.names:
-            if name in ("rerun.controls.RowId", "log_time"):
-                continue
-            column = batch.column(name)
-            values = column.cast("int64") if name == "vehicle_time" else column
-            out[chunk.entity_path][name].extend(values.to_pylist())
-    return out
 
 
 def test_a_lockstep_run_is_recorded_with_its_plan_errors_and_actuators(tmp_path: Path) -> None:

@@ -25,9 +25,9 @@ from asr_autopilot.io.signing import (
     signing_timestamp,
 )
 from asr_autopilot.node.refusals import RefusalReporter
+from tests.harness.signing import PASSPHRASE, framer, param_set
 from tests.harness.stack import key_file
 
-PASSPHRASE = "tank-test-passphrase"
 MINUTE_TICKS = 60 * 100_000
 
 
@@ -137,26 +137,8 @@ class Pair:
         self.receiver.close()
 
 
-def framer(
-    secret: bytes | None, timestamp: int | None = None, link_id: int = 3
-) -> mavlink2.MAVLink:
-    """A pymavlink encoder as a ground station's (system 255), signing with ``secret``."""
-    mav = mavlink2.MAVLink(None, srcSystem=255, srcComponent=190)
-    if secret is not None:
-        mav.signing.secret_key = secret
-        mav.signing.sign_outgoing = True
-        mav.signing.link_id = link_id
-        mav.signing.timestamp = signing_timestamp() if timestamp is None else timestamp
-    return mav
-
-
 def arm(mav: mavlink2.MAVLink) -> bytes:
     msg = mav.command_long_encode(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)
-    return bytes(msg.pack(mav))
-
-
-def param_set(mav: mavlink2.MAVLink, value: float) -> bytes:
-    msg = mav.param_set_encode(1, 1, b"TRK_PATH", value, 9)
     return bytes(msg.pack(mav))
 
 

@@ -17,9 +17,9 @@ from asr_autopilot.io.links import free_udp_port
 from asr_autopilot.io.mavlink_io import MavlinkEndpoint
 from asr_autopilot.io.mission_store import MissionStore
 from asr_autopilot.io.signing import SigningKey, load_key, secret_from_passphrase
+from tests.harness.missions import mavproxy, px4_style, same
+from tests.harness.signing import PASSPHRASE, framer, param_set
 from tests.harness.stack import Stack, key_file, running_stack
-from tests.process.test_mission_e2e import mavproxy, px4_style, same
-from tests.process.test_signing import PASSPHRASE, framer, param_set
 
 TRK_PATH = "TRK_PATH"
 

@@ -1,4 +1,4 @@
-"""The fault-injecting UDP relay the link tests use (tests/udp_proxy.py)."""
+"""The fault-injecting UDP relay the link tests use (tests/harness/udp_proxy.py)."""
 
 from __future__ import annotations
 

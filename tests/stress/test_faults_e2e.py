@@ -1,4 +1,4 @@
-"""Faults on the links between the real processes on 127.0.0.1 (tests/udp_proxy.py): a
+"""Faults on the links between the real processes on 127.0.0.1 (tests/harness/udp_proxy.py): a
 lossy, late vehicle link still tracks the rectangle; a cut vehicle link trips the
 failsafe and control comes back with the link; a cut GCS link trips the GCS failsafe;
 duplicated, reordered and corrupted mission transfers end with the right mission or an
@@ -16,9 +16,9 @@ from asr_autopilot.gcs.mission_client import MissionProtocolError
 from asr_autopilot.io.mission_store import MissionStore
 from asr_autopilot.mission.items import MissionItem
 from sitl.truth import read_truth
+from tests.harness.missions import ardupilot_style, client, px4_style, same
 from tests.harness.stack import Stack, rms, running_stack, truth_xte
 from tests.harness.udp_proxy import Faults
-from tests.process.test_mission_e2e import ardupilot_style, client, px4_style, same
 
 NEUTRAL_US = 1500
 LAP_S = 80.0

@@ -17,7 +17,7 @@ wire gives them (float32, NaN payloads, truncated strings). After every message:
 * mode and arming change only through a valid command addressed to the autopilot (or
   a failsafe, which only ever switches to HOLD).
 
-Budgets scale with ``ASR_FUZZ_EXAMPLES`` (see tests/mavlink_fuzz.py, tools/fuzz.py).
+Budgets scale with ``ASR_FUZZ_EXAMPLES`` (see tests/harness/mavlink_fuzz.py, tools/fuzz.py).
 """
 
 from __future__ import annotations

@@ -1,29 +1,5 @@
-"""The unit layer is pure: a test here that opens a socket or starts a process fails."""
+"""tests/unit is pure: no sockets, no subprocesses (see tests/harness/purity.py)."""
 
-from __future__ import annotations
+from tests.harness.purity import pure
 
-import socket
-import subprocess
-from collections.abc import Iterator
-from typing import Any, NoReturn
-
-import pytest
-
-
-class ImpureTestError(AssertionError):
-    """A unit test reached for the network or a child process."""
-
-
-def _refuse(what: str) -> Any:
-    def refuse(*_args: object, **_kwargs: object) -> NoReturn:
-        raise ImpureTestError(f"tests/unit is pure: no {what} (move the test to tests/process)")
-
-    return refuse
-
-
-@pytest.fixture(autouse=True)
-def _pure(monkeypatch: pytest.MonkeyPatch) -> Iterator[None]:
-    monkeypatch.setattr(socket, "socket", _refuse("sockets"))
-    monkeypatch.setattr(socket, "create_connection", _refuse("sockets"))
-    monkeypatch.setattr(subprocess, "Popen", _refuse("subprocesses"))
-    yield
+__all__ = ["pure"]

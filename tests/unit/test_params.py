@@ -11,8 +11,6 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
 
 from asr_autopilot.control.adaptive import AdaptiveSettings
 from asr_autopilot.control.mpc import MpcSettings
@@ -250,19 +248,6 @@ def test_listeners_called_once_per_accepted_change() -> None:
 
 
 # -- float32 ---------------------------------------------------------------------------
-
-
-@settings(derandomize=True, max_examples=200, deadline=None)
-@given(st.floats(min_value=1e-9, max_value=1e6, allow_nan=False))
-def test_float32_round_trip_exact(value: float) -> None:
-    s = store()
-    result = s.set("MPC_Q_Y", value)
-    assert result.accepted
-    shown = s.get("MPC_Q_Y")
-    assert shown == as_float32(shown) == result.value  # a float32, as the GCS gets it
-    assert abs(shown - value) <= 1e-7 * value
-    again = s.set("MPC_Q_Y", shown)  # what a GCS sends back after a download
-    assert again.accepted and s.get("MPC_Q_Y") == shown
 
 
 def test_download_and_reupload_of_all_params_is_a_no_op() -> None:

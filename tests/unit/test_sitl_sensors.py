@@ -151,22 +151,6 @@ def test_fix_noise_matches_the_profile(profile: SensorProfile) -> None:
     assert all(f.fix_type == 3 and f.h_acc_m == sigma and f.satellites == 10 for f in fixes)
 
 
-def test_pressure_gives_the_depth_back_within_its_noise() -> None:
-    # given a robot at 2.5 m and the pool profile's fresh water
-    suite = SensorSuite(POOL, seed=4)
-    depth = 2.5
-    readings = [suite.pressure(_still(depth_m=depth)) for _ in range(N)]
-    press = np.array([r.press_abs_pa for r in readings])
-    # when pressure is turned back into depth with the same density
-    rho_g = POOL.water_density_kg_m3 * GRAVITY_M_S2
-    depths = (press - POOL.surface_pressure_pa) / rho_g
-    # then it is the depth, with the profile's noise
-    _assert_sigma(press, POOL.pressure_noise_pa, "pressure")
-    _assert_mean(depths, depth, POOL.pressure_noise_pa / rho_g, "depth from pressure")
-    assert np.max(np.abs(depths - depth)) < 5.0 * POOL.pressure_noise_pa / rho_g
-    assert all(r.temperature_c == POOL.temperature_c for r in readings)
-
-
 # ---------------------------------------------------------------- closed forms
 
 
@@ -177,16 +161,6 @@ def test_the_magnetometer_gives_the_heading_back(heading: float) -> None:
     m_x, m_y, _m_z = suite.imu(_still(heading_rad=heading), (0.0, 0.0, 0.0)).mag_gauss
     got = math.atan2(-m_y, m_x)
     assert abs(wrap_pi(got - heading)) < 1e-12, f"want {heading}, got {got}"
-
-
-def test_the_noisy_magnetometer_heading_is_within_its_noise() -> None:
-    suite = SensorSuite(POOL, seed=5)
-    errs = []
-    for _ in range(500):
-        m_x, m_y, _ = suite.imu(_still(), (0.0, 0.0, 0.0)).mag_gauss
-        errs.append(wrap_pi(math.atan2(-m_y, m_x) - HEADING))
-    sigma = POOL.mag_noise_gauss / POOL.mag_north_gauss  # small-angle, horizontal field
-    assert max(abs(e) for e in errs) < 5.0 * sigma
 
 
 def test_noiseless_imu_at_rest_reads_minus_g_and_the_rates_plus_bias() -> None:
