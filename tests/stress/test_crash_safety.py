@@ -233,11 +233,14 @@ def test_a_recording_cut_anywhere_reads_back_to_its_last_whole_message(tmp_path:
         tail = rrd_tail(cut)
         assert tail is not None and not tail.finished
         if tail.whole_bytes < cut_at:
-            whole += 1
-            with pytest.raises(RuntimeError, match=r"exceeds file size"):
-                _rows(cut, "/x")  # Rerun refuses a partial last message ...
+            whole += 1  # the cut fell inside a message
         assert recover_rrd(cut) == cut_at - tail.whole_bytes
-        rows = _rows(cut, "/x")  # ... and reads everything before it once it is cut off
+        # Our behaviour, whatever a Rerun version makes of a partial message (0.46 skips
+        # it, older ones refused the file): the file now ends on a whole message ...
+        assert cut.stat().st_size == tail.whole_bytes
+        after = rrd_tail(cut)
+        assert after is not None and after.whole_bytes == tail.whole_bytes
+        rows = _rows(cut, "/x")  # ... and reads back everything before the cut
         assert rows == full[: len(rows)], _ctx(f"cut at {cut_at}: rows not a prefix")
     assert whole >= 10, "the cuts should mostly fall inside a message"
 
