@@ -14,9 +14,7 @@ its own; ``asr-demo`` calls :func:`render` after its runs.
 
 from __future__ import annotations
 
-import argparse
 import math
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -24,10 +22,7 @@ import numpy as np
 import numpy.typing as npt
 
 from asr_autopilot.angles import wrap_pi
-from asr_autopilot.errors import AsrError
-from asr_autopilot.guidance.scenarios import SCENARIO_NAMES, make_scenario
 from asr_autopilot.guidance.trajectory import Path as RefPath
-from asr_autopilot.io.truth_file import read_truth
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -162,40 +157,3 @@ def metrics(track: Track, converged_m: float = 0.05) -> dict[str, float | None]:
         "max_after_m": float(np.max(np.abs(after))),
         "rms_m": whole,
     }
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``asr-figures``: the figures of one run (or a fixed and an adaptive one)."""
-    p = argparse.ArgumentParser(
-        prog="asr-figures",
-        description="Draw the paper-style figures (path, errors, adaptive vs fixed Q, thrust) "
-        "from asr-sitl truth files (--truth FILE.npz or .csv).",
-    )
-    p.add_argument("truth", type=Path, help="truth file of the run (the fixed-Q one)")
-    p.add_argument("--adaptive", type=Path, help="truth file of the same run with adaptive Q")
-    p.add_argument(
-        "--path",
-        default="rectangle",
-        choices=SCENARIO_NAMES,
-        help="the reference the runs flew (a TRACK trajectory about home; default rectangle)",
-    )
-    p.add_argument("--speed", type=float, default=0.2, help="cruise speed, m/s (default 0.2)")
-    p.add_argument("--corner", type=float, default=0.5, help="corner radius, m (default 0.5)")
-    p.add_argument("--out", type=Path, default=Path("figures"), help="folder (default figures)")
-    args = p.parse_args(argv)
-    try:
-        path = make_scenario(args.path, args.speed, args.corner).trajectory.path
-        fixed = track_of(read_truth(args.truth), path, "fixed Q")
-        adaptive = None
-        if args.adaptive is not None:
-            adaptive = track_of(read_truth(args.adaptive), path, "adaptive Q")
-    except (AsrError, OSError, KeyError, ValueError) as err:
-        print(f"asr-figures: {err}", file=sys.stderr)
-        return 2
-    for file in render(args.out, path, fixed, adaptive, title=args.path):
-        print(file)
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

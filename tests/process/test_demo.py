@@ -13,7 +13,7 @@ import matplotlib.image
 import numpy as np
 import pytest
 
-from asr_autopilot.sim.figures import main as figures_main
+from asr_autopilot.cli.figures import main as figures_main
 
 
 def _demo(out: Path, *args: str) -> subprocess.Popen[str]:

@@ -34,7 +34,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pytest
 from rerun.chunk import RrdReader
 
 from asr_autopilot.gcs.mission_client import MissionClient
