@@ -3,7 +3,10 @@
 :class:`MissionRunner` walks the mission in force from its current item and gives, each
 control step, the reference window eta_ref(k+1..k+Np) and what happened (an item
 reached, the current item changed, the mission ended). Pure: it takes the vehicle time
-and the estimated position, never a clock.
+and the estimated position, never a clock. It flies the typed commands of
+:mod:`asr_autopilot.mission.commands` (SI units, converted once from the wire items when
+the mission is put in force), and places global positions about home with ``to_ned``:
+it never sees a MAVLink frame, command number, param or scaled integer.
 
 Behaviour (what a user can rely on):
 
@@ -11,26 +14,27 @@ Behaviour (what a user can rely on):
   will run (following DO_JUMPs with their remaining counts) and joins every waypoint it
   passes without stopping into one polyline, its corners filleted at
   ``corner_radius_m`` (heading along the segments, turning on the fillet). The leg ends
-  at the first waypoint with a hold time, a NAV_LOITER_TIME, the home of a
-  NAV_RETURN_TO_LAUNCH, a NAV_DELAY, a DO_CHANGE_SPEED or the last item; the reference
-  stops there, at rest, and holds that point and heading.
+  at the first waypoint with a hold time, a loiter, the home of a return to launch, a
+  delay, a speed change or the last item; the reference stops there, at rest, and holds
+  that point and heading.
 * **Speed.** The reference moves along the leg at the cruise speed (``cruise_speed_m_s``,
   changed by DO_CHANGE_SPEED when the mission reaches it).
 * **Reached.** A waypoint is reached when the robot is within its acceptance radius
-  (param2; ``acceptance_radius_m`` when 0 or NaN), or, for one the leg passes through,
+  (``acceptance_radius_m`` when it gives none), or, for one the leg passes through,
   when the robot's nearest point on the leg is beyond it (a filleted corner does not
-  pass through the waypoint itself). A hold (param1) or loiter starts once it is
-  reached; NAV_DELAY holds where the robot is.
+  pass through the waypoint itself). A hold or loiter starts once it is reached; a
+  delay holds where the robot is.
 * **Falling behind, pushed off.** The reference never runs more than ``lead_m`` ahead of
   the robot's nearest point on the leg: a robot held back by a current or pushed off the
   path finds the reference waiting near it (the cross-track error then brings it back to
   the path), instead of a reference far ahead that it would cut across to.
-* **The end.** After the last item, or at a NAV_RETURN_TO_LAUNCH's home, the runner
+* **The end.** After the last item, or at the home of a return to launch, the runner
   reports the end and holds the last point.
-* **Home item.** With ``home_item = "auto"`` an item 0 that is a NAV_WAYPOINT in an
-  absolute-altitude global frame is the home position an ArduPilot-style ground station
-  uploads (MAVProxy, QGroundControl for ArduPilot) and is not flown; "always" and
-  "never" decide it outright. Depth (z) is carried but not flown: the MPC is planar.
+* **Home item.** With ``home_item = "auto"`` an item 0 that is a waypoint whose altitude
+  is above mean sea level (``GlobalPosition.alt_is_amsl``: an absolute-altitude global
+  frame) is the home position an ArduPilot-style ground station uploads (MAVProxy,
+  QGroundControl for ArduPilot) and is not flown; "always" and "never" decide it
+  outright. Depth is carried but not flown: the MPC is planar.
 """
 
 from __future__ import annotations
@@ -46,8 +50,18 @@ import numpy.typing as npt
 from asr_autopilot.errors import UsageError
 from asr_autopilot.geodesy import geodetic_to_ned
 from asr_autopilot.guidance.trajectory import Path, ReferenceTrajectory, TrajectoryError
-from asr_autopilot.mavlink_numbers import MavFrame, MissionCommand
-from asr_autopilot.mission.items import ABSOLUTE_ALT_FRAMES, GLOBAL_FRAMES, MissionItem
+from asr_autopilot.mission.commands import (
+    ChangeSpeed,
+    Delay,
+    GlobalPosition,
+    Jump,
+    LoiterTime,
+    MissionCommandT,
+    Position,
+    ReturnToLaunch,
+    Speed,
+    Waypoint,
+)
 from asr_autopilot.settings.schema import param
 
 FloatArray = npt.NDArray[np.float64]
@@ -121,8 +135,10 @@ class _Hold:
 class MissionRunner:
     """The mission being flown; :meth:`step` once per control step."""
 
-    items: list[MissionItem]
-    to_ned: Callable[[MissionItem], tuple[float, float]]
+    commands: list[MissionCommandT]
+    """The mission, one command per item: ``commands[seq].seq == seq``."""
+    to_ned: Callable[[GlobalPosition], tuple[float, float]]
+    """(north_m, east_m) about home of a global position (see :func:`ned_of`)."""
     settings: MissionSettings
     cruise_speed_m_s: float
     corner_radius_m: float
@@ -138,14 +154,12 @@ class MissionRunner:
 
     def __post_init__(self) -> None:
         self.speed_m_s = self.cruise_speed_m_s
-        self.jumps_left = {
-            i.seq: int(i.param2) for i in self.items if i.command == MissionCommand.DO_JUMP
-        }
+        self.jumps_left = {c.seq: c.repeats for c in self.commands if isinstance(c, Jump)}
         self.current = max(self.current, 1 if self.skips_home_item() else 0)
 
     def skips_home_item(self) -> bool:
         """Item 0 is the uploaded home, not a waypoint (see the module notes)."""
-        return skips_home_item(self.items, self.settings)
+        return skips_home_item(self.commands, self.settings)
 
     # --------------------------------------------------------------- stepping
     def step(
@@ -155,7 +169,7 @@ class MissionRunner:
         events: list[Event] = []
         # DO items, reached waypoints and ended holds take no time: run them all now
         # (bounded: a DO_JUMP loop of DO items only goes on next step).
-        for _ in range(2 * len(self.items) + 4):
+        for _ in range(2 * len(self.commands) + 4):
             if self._hold is not None:
                 then = self._hold.then_seq
                 if then is None or t_s < self._hold.until_s:
@@ -197,28 +211,27 @@ class MissionRunner:
         self, t_s: float, north_m: float, east_m: float, heading_rad: float, events: list[Event]
     ) -> None:
         """Start the current item: a DO item acts at once, a NAV item starts a leg or hold."""
-        if self.current >= len(self.items):
+        if self.current >= len(self.commands):
             self._finish(t_s, north_m, east_m, heading_rad, events)
             return
-        item = self.items[self.current]
-        command = item.command
-        if command == MissionCommand.DO_CHANGE_SPEED:
-            speed = item.param2
-            if math.isfinite(speed) and speed > 0.0:
-                self.speed_m_s = speed
-            elif speed == -2.0:
+        command = self.commands[self.current]
+        if isinstance(command, ChangeSpeed):
+            speed = command.speed_m_s
+            if speed is Speed.CRUISE:
                 self.speed_m_s = self.cruise_speed_m_s
+            elif speed is not Speed.UNCHANGED:
+                self.speed_m_s = speed
             self._set_current(self.current + 1, events)
-        elif command == MissionCommand.DO_JUMP:
-            left = self.jumps_left.get(item.seq, 0)
+        elif isinstance(command, Jump):
+            left = self.jumps_left.get(command.seq, 0)
             if left > 0:
-                self.jumps_left[item.seq] = left - 1
-                self._set_current(int(item.param1), events)
+                self.jumps_left[command.seq] = left - 1
+                self._set_current(command.target, events)
             else:
                 self._set_current(self.current + 1, events)
-        elif command == MissionCommand.NAV_DELAY:
+        elif isinstance(command, Delay):
             here = np.array([north_m, east_m, heading_rad])
-            self._hold = _Hold(here, t_s + max(item.param1, 0.0), self.current + 1)
+            self._hold = _Hold(here, t_s + command.delay_s, self.current + 1)
         else:
             self._start_leg(t_s, north_m, east_m, heading_rad)
 
@@ -259,31 +272,27 @@ class MissionRunner:
         out: list[tuple[int, tuple[float, float]]] = []
         jumps = dict(self.jumps_left)
         seq = self.current
-        while seq < len(self.items) and len(out) < MAX_LEG_POINTS:
-            item = self.items[seq]
-            if item.command == MissionCommand.DO_JUMP:
+        while seq < len(self.commands) and len(out) < MAX_LEG_POINTS:
+            command = self.commands[seq]
+            if isinstance(command, Jump):
                 if jumps.get(seq, 0) > 0:
                     jumps[seq] -= 1
-                    seq = int(item.param1)
+                    seq = command.target
                     continue
                 seq += 1
                 continue
-            if item.command not in (
-                MissionCommand.NAV_WAYPOINT,
-                MissionCommand.NAV_LOITER_TIME,
-                MissionCommand.NAV_RETURN_TO_LAUNCH,
-            ):
-                break  # DO_CHANGE_SPEED, NAV_DELAY: the leg stops before them
+            if not isinstance(command, (Waypoint, LoiterTime, ReturnToLaunch)):
+                break  # a speed change or a delay: the leg stops before them
             out.append((seq, self._point(seq)))
-            if item.command != MissionCommand.NAV_WAYPOINT or self._hold_s(item) > 0.0:
+            if not isinstance(command, Waypoint) or command.hold_s > 0.0:
                 break
-            if seq + 1 < len(self.items) and self._stops_before(seq + 1):
+            if seq + 1 < len(self.commands) and self._stops_before(seq + 1):
                 break
             seq += 1
         return out
 
     def _stops_before(self, seq: int) -> bool:
-        return self.items[seq].command in (MissionCommand.DO_CHANGE_SPEED, MissionCommand.NAV_DELAY)
+        return isinstance(self.commands[seq], (ChangeSpeed, Delay))
 
     def _follow(self, t_s: float, north_m: float, east_m: float, events: list[Event]) -> None:
         leg = self._leg
@@ -300,7 +309,7 @@ class MissionRunner:
             leg.trajectory = ReferenceTrajectory(traj.path, self.speed_m_s, start_time_s=start)
         while leg.targets:
             seq, s_wp = leg.targets[0]
-            near = math.dist((north_m, east_m), self._point(seq)) <= self._radius(self.items[seq])
+            near = math.dist((north_m, east_m), self._point(seq)) <= self._radius(seq)
             passed = seq != leg.stop_seq and s_here >= s_wp
             if not (near or passed):
                 break
@@ -315,16 +324,16 @@ class MissionRunner:
 
     def _arrive(self, seq: int, t_s: float, point: FloatArray, events: list[Event]) -> None:
         """The leg's last waypoint is reached: hold it for its time, then go on."""
-        item = self.items[seq]
+        command = self.commands[seq]
         events.append(Event(EventKind.REACHED, seq))
         self._last_point = point
-        if item.command == MissionCommand.NAV_RETURN_TO_LAUNCH:
+        if isinstance(command, ReturnToLaunch):
             self.current = seq
             self._hold = _Hold(point, math.inf, None)
             self.ended = True
             events.append(Event(EventKind.ENDED, seq))
             return
-        self._hold = _Hold(point, t_s + self._hold_s(item), seq + 1)
+        self._hold = _Hold(point, t_s + _hold_s(command), seq + 1)
 
     def _finish(
         self, t_s: float, north_m: float, east_m: float, heading_rad: float, events: list[Event]
@@ -334,36 +343,37 @@ class MissionRunner:
         here = np.array([north_m, east_m, heading_rad])
         point = self._last_point if self._last_point is not None else here
         self._hold = _Hold(point, math.inf, None)
-        events.append(Event(EventKind.ENDED, len(self.items) - 1))
+        events.append(Event(EventKind.ENDED, len(self.commands) - 1))
 
     # --------------------------------------------------------------- helpers
     def _set_current(self, seq: int, events: list[Event]) -> None:
-        if seq != self.current and seq < len(self.items):
+        if seq != self.current and seq < len(self.commands):
             events.append(Event(EventKind.CURRENT, seq))
         self.current = seq
 
     def _point(self, seq: int) -> tuple[float, float]:
-        item = self.items[seq]
-        if item.command == MissionCommand.NAV_RETURN_TO_LAUNCH:
+        """Where a waypoint, loiter or return to launch (home: the origin) is in NED."""
+        command = self.commands[seq]
+        if isinstance(command, (Waypoint, LoiterTime)):
+            return position_ned(command.position, self.to_ned)
+        if isinstance(command, ReturnToLaunch):
             return (0.0, 0.0)
-        return self.to_ned(item)
+        raise UsageError(f"mission item {seq} ({type(command).__name__}) has no position")
 
-    def _radius(self, item: MissionItem) -> float:
-        if (
-            item.command == MissionCommand.NAV_WAYPOINT
-            and math.isfinite(item.param2)
-            and item.param2 > 0.0
-        ):
-            return item.param2
+    def _radius(self, seq: int) -> float:
+        command = self.commands[seq]
+        if isinstance(command, Waypoint) and command.acceptance_radius_m is not None:
+            return command.acceptance_radius_m
         return self.settings.acceptance_radius_m
 
-    @staticmethod
-    def _hold_s(item: MissionItem) -> float:
-        if item.command == MissionCommand.NAV_LOITER_TIME:
-            return max(item.param1, 0.0)
-        if item.command == MissionCommand.NAV_WAYPOINT and math.isfinite(item.param1):
-            return max(item.param1, 0.0)
-        return 0.0
+
+def _hold_s(command: MissionCommandT) -> float:
+    """How long the robot stays at a reached waypoint or loiter, s."""
+    if isinstance(command, LoiterTime):
+        return command.time_s
+    if isinstance(command, Waypoint):
+        return command.hold_s
+    return 0.0
 
 
 #: Spacing of the points a local nearest-point search compares, m.
@@ -387,13 +397,17 @@ def _nearest_near(
     return float(s[best]), cross
 
 
-def skips_home_item(items: Sequence[MissionItem], settings: MissionSettings) -> bool:
-    """Whether item 0 of ``items`` is the uploaded home, not a waypoint (module notes)."""
+def skips_home_item(commands: Sequence[MissionCommandT], settings: MissionSettings) -> bool:
+    """Whether item 0 of ``commands`` is the uploaded home, not a waypoint (module notes)."""
     mode = settings.home_item
-    if mode != "auto" or not items:
-        return mode == "always" and bool(items)
-    first = items[0]
-    return first.command == MissionCommand.NAV_WAYPOINT and first.frame in ABSOLUTE_ALT_FRAMES
+    if mode != "auto" or not commands:
+        return mode == "always" and bool(commands)
+    first = commands[0]
+    return (
+        isinstance(first, Waypoint)
+        and isinstance(first.position, GlobalPosition)
+        and first.position.alt_is_amsl
+    )
 
 
 def _reversal(points: list[tuple[float, float]]) -> int | None:
@@ -410,14 +424,19 @@ def _reversal(points: list[tuple[float, float]]) -> int | None:
 
 def ned_of(
     home_lat_deg: float, home_lon_deg: float
-) -> Callable[[MissionItem], tuple[float, float]]:
-    """Where an item's position is in local NED about home, (north_m, east_m)."""
+) -> Callable[[GlobalPosition], tuple[float, float]]:
+    """The runner's ``to_ned``: a global position in local NED about home, (north_m, east_m)."""
 
-    def convert(item: MissionItem) -> tuple[float, float]:
-        if item.frame == MavFrame.LOCAL_NED:
-            return (item.x * 1e-4, item.y * 1e-4)
-        if item.frame in GLOBAL_FRAMES:
-            return geodetic_to_ned(item.lat_deg, item.lon_deg, home_lat_deg, home_lon_deg)
-        raise UsageError(f"item {item.seq}: frame {item.frame} has no position")
+    def convert(position: GlobalPosition) -> tuple[float, float]:
+        return geodetic_to_ned(position.lat_deg, position.lon_deg, home_lat_deg, home_lon_deg)
 
     return convert
+
+
+def position_ned(
+    position: Position, to_ned: Callable[[GlobalPosition], tuple[float, float]]
+) -> tuple[float, float]:
+    """(north_m, east_m) of a local position as it is, of a global one by ``to_ned``."""
+    if isinstance(position, GlobalPosition):
+        return to_ned(position)
+    return (position.north_m, position.east_m)

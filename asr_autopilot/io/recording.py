@@ -75,9 +75,10 @@ from asr_autopilot.control.mpc import SolveStatus
 from asr_autopilot.errors import UsageError
 from asr_autopilot.estimation import NavState
 from asr_autopilot.estimation.navigator import Home
-from asr_autopilot.guidance.mission_runner import ned_of
+from asr_autopilot.guidance.mission_runner import ned_of, position_ned
 from asr_autopilot.guidance.targets import Target
 from asr_autopilot.io.atomic import write_text_atomic
+from asr_autopilot.mission.commands import LoiterTime, Waypoint, commands_from_items
 from asr_autopilot.mission.items import MissionItem
 from asr_autopilot.safety.supervisor import Decision
 from asr_autopilot.settings.config import VehicleConfig
@@ -385,12 +386,10 @@ class Recording:
         to_ned = ned_of(home.lat_deg, home.lon_deg)
         points: list[tuple[float, float]] = []
         labels: list[str] = []
-        for item in items:
-            try:
-                points.append(to_ned(item))
-            except ValueError:
-                continue  # an item without a position (a command)
-            labels.append(str(item.seq))
+        for command in commands_from_items(items):
+            if isinstance(command, (Waypoint, LoiterTime)):  # the others have no position
+                points.append(position_ned(command.position, to_ned))
+                labels.append(str(command.seq))
         self._at(self._t_s)
         north = [p[0] for p in points]
         east = [p[1] for p in points]

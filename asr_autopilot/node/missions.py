@@ -6,6 +6,10 @@ stores every accepted mission before it is put in force, starts MISSION from the
 current item and turns the runner's events into MAVLink: MISSION_ITEM_REACHED,
 MISSION_CURRENT (on change and at 1 Hz of vehicle time) and a STATUSTEXT when the
 mission ends.
+
+The store, the protocol and downloads keep the wire items exactly as uploaded; the
+runner flies typed commands (:mod:`asr_autopilot.mission.commands`), converted here once
+when a mission is loaded or committed.
 """
 
 from __future__ import annotations
@@ -33,6 +37,8 @@ from asr_autopilot.io.mavlink_io import Incoming
 from asr_autopilot.io.mission_store import MissionStore
 from asr_autopilot.io.telemetry import Message
 from asr_autopilot.mavlink_numbers import Severity
+from asr_autopilot.mission.commands import MissionCommandT, commands_from_items
+from asr_autopilot.mission.items import MissionItem
 from asr_autopilot.mission.protocol import MissionServer, Outgoing, Peer
 from asr_autopilot.node.gcs import addressed_to
 
@@ -68,7 +74,9 @@ class Missions:
         items = self.store.load()
         if self.store.load_warning:
             log.warning("%s", self.store.load_warning)
-        self.server = MissionServer(items, self.store.save)
+        self.commands: list[MissionCommandT] = commands_from_items(items)
+        """The mission in force as the runner flies it (``server.items`` converted)."""
+        self.server = MissionServer(items, self._commit)
         self.settings = settings
         self.system_id = system_id
         self.component_id = component_id
@@ -108,7 +116,7 @@ class Missions:
 
     def _first_item(self) -> int:
         """The first item flown: 1 when item 0 is the uploaded home, else 0."""
-        return 1 if skips_home_item(self.server.items, self.settings) else 0
+        return 1 if skips_home_item(self.commands, self.settings) else 0
 
     # -------------------------------------------------------------- flying
     def start(self) -> None:
@@ -138,14 +146,12 @@ class Missions:
         horizon: int,
     ) -> MissionReference | None:
         """MISSION's reference this step (None: no mission in force)."""
-        if not self.server.items:
+        if not self.commands:
             return None
         if self.runner is None:
-            log.info(
-                "mission: flying from item %d of %d", self.server.current, len(self.server.items)
-            )
+            log.info("mission: flying from item %d of %d", self.server.current, len(self.commands))
             self.runner = MissionRunner(
-                items=list(self.server.items),
+                commands=list(self.commands),
                 to_ned=ned_of(*home),
                 settings=self.settings,
                 cruise_speed_m_s=cruise_speed_m_s,
@@ -202,6 +208,14 @@ class Missions:
         return out
 
     # ------------------------------------------------------------- helpers
+    def _commit(self, items: list[MissionItem]) -> None:
+        """Store a complete, checked upload, then keep its commands: the server puts it in
+        force once this returns (a failed save raises and leaves the old mission and its
+        commands)."""
+        commands = commands_from_items(items)
+        self.store.save(items)
+        self.commands = commands
+
     def _changed(self) -> list[Message]:
         """MISSION_CURRENT when the mission or its current item changed."""
         if self.server.version == self._version:

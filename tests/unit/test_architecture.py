@@ -1,7 +1,8 @@
 """The package map of DESIGN.md, checked on the imports of every module.
 
 Pure packages (control, estimation, guidance, mission, safety) import no I/O layer, no
-clock and no MAVLink or Rerun library; sitl/ shares only settings, the PWM map, the
+clock and no MAVLink or Rerun library, and guidance not even the wire items or the MAVLink
+numbers (it flies typed commands); sitl/ shares only settings, the PWM map, the
 allocation and the I/O layer with the autopilot; only io/ imports pymavlink or rerun;
 no module imports itself round a cycle; node/ holds wiring, no class over 300 lines.
 """
@@ -171,3 +172,13 @@ def test_no_class_in_node_is_over_300_lines() -> None:
                 assert node.end_lineno is not None
                 lines = node.end_lineno - node.lineno + 1
                 assert lines <= NODE_CLASS_MAX_LINES, f"{path.name}: {node.name} is {lines} lines"
+
+
+#: What guidance may not import: it flies typed commands, never MAVLink's wire form.
+NOT_IN_GUIDANCE = ("asr_autopilot.mission.items", "asr_autopilot.mavlink_numbers")
+
+
+def test_guidance_reads_no_wire_items_or_mavlink_numbers() -> None:
+    for path in sources("asr_autopilot/guidance"):
+        bad = sorted(n for n in imports_of(path) if within(n, NOT_IN_GUIDANCE))
+        assert not bad, f"{path.relative_to(ROOT)} imports {bad}"

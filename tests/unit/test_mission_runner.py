@@ -1,5 +1,9 @@
 """Guidance from a mission (asr_autopilot.guidance.mission_runner): legs, reached, holds, jumps,
-speed changes, RTL, the end, the home item, and a reference that waits."""
+speed changes, RTL, the end, the home item, and a reference that waits.
+
+The missions are written as the wire items a ground station uploads and converted the way the
+node converts them (asr_autopilot.mission.commands), so each test still says what an upload of
+those items does."""
 
 from __future__ import annotations
 
@@ -8,8 +12,15 @@ import math
 import numpy as np
 import pytest
 
-from asr_autopilot.guidance.mission_runner import EventKind, MissionRunner, MissionSettings, ned_of
+from asr_autopilot.guidance.mission_runner import (
+    EventKind,
+    MissionRunner,
+    MissionSettings,
+    ned_of,
+    position_ned,
+)
 from asr_autopilot.mavlink_numbers import MavFrame, MissionCommand
+from asr_autopilot.mission.commands import Waypoint, commands_from_items
 from asr_autopilot.mission.items import MissionItem
 
 HOME = (47.0, 8.0)
@@ -33,7 +44,7 @@ def do(seq: int, command: MissionCommand, **kw: float) -> MissionItem:
 
 def runner(items: list[MissionItem], **settings: object) -> MissionRunner:
     return MissionRunner(
-        items=items,
+        commands=commands_from_items(items),
         to_ned=ned_of(*HOME),
         settings=MissionSettings(**settings),  # type: ignore[arg-type]
         cruise_speed_m_s=0.2,
@@ -179,7 +190,9 @@ def test_global_waypoints_are_placed_about_home() -> None:
         x=470000090,
         y=80000000,
     )
-    north, east = ned_of(*HOME)(item)
+    (command,) = commands_from_items([item])
+    assert isinstance(command, Waypoint)
+    north, east = position_ned(command.position, ned_of(*HOME))
     assert north == pytest.approx(1.0, abs=0.01) and abs(east) < 1e-9
 
 
