@@ -1,0 +1,102 @@
+"""The ground-station side of the node's loop: the GCS link's messages in and out.
+
+:class:`GcsSide` hands each message of the GCS link to the part that answers it (the
+mission protocol, or :class:`~.gcs.GcsProtocol` for commands and parameters) and sends
+what they answer. Everything the node sends the ground station goes through
+:meth:`GcsSide.send`, so the Rerun recording's event log holds the same STATUSTEXTs
+and mission items reached that the operator saw. It also tells the operator what the
+signed links refused, and when the ground station was last heard (its heartbeat
+failsafe).
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING
+
+from asr_autopilot.io import telemetry
+from asr_autopilot.io.links import Link
+from asr_autopilot.io.mavlink_io import Incoming
+from asr_autopilot.io.telemetry import Message
+from asr_autopilot.mavlink_numbers import MavType, Severity
+from asr_autopilot.node.gcs import GcsProtocol
+from asr_autopilot.node.missions import Missions
+from asr_autopilot.node.refusals import RefusalReporter
+
+if TYPE_CHECKING:  # only the telemetry layer imports rerun, and only when recording
+    from asr_autopilot.io.recording import Recording
+
+log = logging.getLogger("asr_autopilot")
+
+
+class GcsSide:
+    """The GCS link's messages to the protocols, and everything sent to the GCS."""
+
+    def __init__(
+        self,
+        link: Link,
+        protocol: GcsProtocol,
+        missions: Missions,
+        wall_clock: Callable[[], float],
+        recording: Recording | None = None,
+    ) -> None:
+        self.link = link
+        self.protocol = protocol
+        self.missions = missions
+        self.wall_clock = wall_clock
+        self.recording = recording
+        self.heard_s: float | None = None
+        """Wall time of the last HEARTBEAT from a ground station (None: never)."""
+        self.refusals = RefusalReporter()
+
+    def heartbeat_age_s(self, now_s: float) -> float | None:
+        """Wall time since a ground station's last HEARTBEAT, s (None: never heard)."""
+        return None if self.heard_s is None else now_s - self.heard_s
+
+    def handle(self, msg: Incoming) -> None:
+        """One message from the GCS link, answered."""
+        if msg.type == "HEARTBEAT":
+            if int(msg.fields.get("type", -1)) == MavType.GCS:
+                self.heard_s = self.wall_clock()
+            return
+        if msg.type == "SETUP_SIGNING":  # a key sent in the clear is not taken
+            self.status(Severity.WARNING, "SETUP_SIGNING ignored: key is set in its file")
+            return
+        if msg.type.startswith("MISSION_"):
+            for message in self.missions.handle(msg, self.wall_clock()):
+                self.send(message)
+            return
+        for message in self.protocol.handle(msg):
+            self.send(message)
+
+    def poll(self, now_s: float) -> None:
+        """The mission transfers' wall-clock duties (retries, timeouts)."""
+        for message in self.missions.poll(now_s):
+            self.send(message)
+
+    def send(self, message: Message) -> None:
+        """``message`` to the ground station; its events into the recording too."""
+        name, fields = message
+        self.link.send(name, **fields)
+        if self.recording is not None:
+            if name == "statustext":
+                self.recording.text(fields["severity"], fields["text"])
+            elif name == "mission_item_reached":
+                self.recording.text(int(Severity.INFO), f"mission item {fields['seq']} reached")
+
+    def status(self, severity: int, text: str) -> None:
+        """A STATUSTEXT to the operator."""
+        self.send(telemetry.statustext(severity, text))
+
+    def report_refusals(self, links: Sequence[Link], now_s: float) -> None:
+        """STATUSTEXT and log what the signed links refused since the last report."""
+        for link in links:
+            if link.signing is None:
+                continue
+            refusals = self.refusals.check(link.name, link.stats, now_s)
+            if refusals is None:
+                continue
+            log.warning("%s", refusals.log_line())
+            for text in refusals.status_texts():
+                self.status(Severity.WARNING, text)
