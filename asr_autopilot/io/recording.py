@@ -78,8 +78,7 @@ from asr_autopilot.estimation.navigator import Home
 from asr_autopilot.guidance.mission_runner import ned_of, position_ned
 from asr_autopilot.guidance.targets import Target
 from asr_autopilot.io.atomic import write_text_atomic
-from asr_autopilot.mission.commands import LoiterTime, Waypoint, commands_from_items
-from asr_autopilot.mission.items import MissionItem
+from asr_autopilot.mission.commands import LoiterTime, MissionCommandT, Waypoint
 from asr_autopilot.safety.supervisor import Decision
 from asr_autopilot.settings.config import VehicleConfig
 
@@ -378,7 +377,7 @@ class Recording:
         self.stream.log("plan/truth", rr.Points2D(plan_xy([north_m], [east_m])))
         self.stream.log("plan/true_heading", _heading_arrow(north_m, east_m, heading_rad))
 
-    def mission(self, version: int, items: Sequence[MissionItem], home: Home | None) -> None:
+    def mission(self, version: int, commands: Sequence[MissionCommandT], home: Home | None) -> None:
         """Log the waypoints of the mission in force when it is new (needs home)."""
         if version == self._mission_version or home is None:
             return
@@ -386,7 +385,7 @@ class Recording:
         to_ned = ned_of(home.lat_deg, home.lon_deg)
         points: list[tuple[float, float]] = []
         labels: list[str] = []
-        for command in commands_from_items(items):
+        for command in commands:
             if isinstance(command, (Waypoint, LoiterTime)):  # the others have no position
                 points.append(position_ned(command.position, to_ned))
                 labels.append(str(command.seq))

@@ -136,9 +136,8 @@ class Reports:
         o = self.outputs
         recording.step(t_s, nav, cov, o.command, o.target, o.decision)
         recording.innovations(self.nav.innovations)
-        server = self.missions.server
-        if server.items:
-            recording.mission(server.version, server.items, self.nav.home)
+        if self.missions.commands:
+            recording.mission(self.missions.server.version, self.missions.commands, self.nav.home)
 
     def _attitude(self, t_s: float, nav: NavState) -> Message:
         return telemetry.attitude(t_s, nav, self.nav.last_attitude)
