@@ -16,9 +16,9 @@ from asr_autopilot.io import telemetry
 from asr_autopilot.io.links import Link, wait_any
 from asr_autopilot.io.mavlink_io import Inbox, Incoming
 from asr_autopilot.io.signing import SigningKey
-from asr_autopilot.mavlink_numbers import MavCmd, ModeFlag
+from asr_autopilot.mavlink_numbers import CustomMode, MavCmd, ModeFlag
 
-MODES = {"standby": 0, "hold": 1, "mission": 2, "track": 3}
+MODES = {mode.name.lower(): int(mode) for mode in CustomMode}
 """custom_mode numbers of asr-autopilot's modes."""
 
 
