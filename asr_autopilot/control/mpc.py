@@ -647,7 +647,13 @@ class IncrementalMpc:
 
         if self.adaptive.enabled:
             err_pred = (err_free + theta_out @ self._z_warm[:n_du]).reshape(self.np_, self.ny)
-            q = adaptive_weights(err_pred, self.adaptive, self.out_idx)
+            q = adaptive_weights(
+                err_pred,
+                self.adaptive,
+                self.out_idx,
+                self.q_fixed,
+                reference[:, StateIndex.HEADING],
+            )
             q_bar2 = np.tile(2.0 * q, self.np_)
         else:
             q, q_bar2 = self.q_fixed, self._q_fixed_bar2

@@ -254,13 +254,19 @@ DEFAULT_REFS: tuple[ParamRef, ...] = (
     ParamRef("MPC_MAX_ITER", "mpc", "max_iter"),
     ParamRef("MPC_POLISH", "mpc", "polishing"),
     ParamRef("ADPT_ENABLE", "adaptive", "enabled"),
+    ParamRef("ADPT_LAW", "adaptive", "law"),
     *(ParamRef(f"ADPT_K_{s.upper()}", "adaptive", "gain", i, s) for i, s in enumerate(_XYZUR)),
     *(
         ParamRef(f"ADPT_S_{s.upper()}", "adaptive", "amplification", i, s)
         for i, s in enumerate(_XYZUR)
     ),
+    *(
+        ParamRef(f"ADPT_M_{s.upper()}", "adaptive", "max_multiple", i, s)
+        for i, s in enumerate(_XYZUR)
+    ),
     ParamRef("ADPT_OFFSET", "adaptive", "offset"),
     ParamRef("ADPT_SIGNED", "adaptive", "signed"),
+    ParamRef("ADPT_POS_ERR", "adaptive", "position_error"),
     ParamRef("EKF_ACC_NSE_U", "ekf", "surge_accel_noise_m_s2_rthz"),
     ParamRef("EKF_ACC_NSE_R", "ekf", "yaw_accel_noise_rad_s2_rthz"),
     ParamRef("EKF_POS_NSE", "ekf", "position_noise_m_s_rthz"),

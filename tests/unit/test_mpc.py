@@ -327,7 +327,7 @@ def test_adaptive_weights_come_from_the_predicted_error() -> None:
     result = mpc.step(state, ref, tau_prev=np.zeros(2))
     # With no previous plan the prediction is the free response.
     free, _ = mpc.prediction(state, np.zeros(2))
-    want = adaptive_weights(free - ref, adaptive, range(5))
+    want = adaptive_weights(free - ref, adaptive, range(5), mpc.q_fixed, ref[:, 2])
     np.testing.assert_allclose(result.q_weights, want, rtol=1e-12)
     assert result.q_weights[1] > result.q_weights[0], "the 3 m east error should weigh most"
 
