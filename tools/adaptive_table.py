@@ -164,7 +164,12 @@ def settings_lines(preset: str, config: ControllerConfig) -> list[str]:
 def main(argv: list[str] | None = None) -> int:
     """Entry point; see the module docstring."""
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0] if __doc__ else None)
-    p.add_argument("--presets", nargs="+", default=["paper", "asr"], help="default: paper asr")
+    p.add_argument(
+        "--presets",
+        nargs="*",
+        default=["paper", "asr"],
+        help="default: paper asr (none: demo only)",
+    )
     p.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
     demo = p.add_mutually_exclusive_group()
     demo.add_argument("--demo", action="store_true", help="also fly asr-demo's rectangle")
