@@ -17,6 +17,7 @@ from asr_autopilot.control.adaptive import AdaptiveSettings
 from asr_autopilot.control.allocation import Allocator
 from asr_autopilot.control.model import SwayModel
 from asr_autopilot.control.mpc import IncrementalMpc, MpcResult, MpcSettings, SolveStatus
+from asr_autopilot.control.pwm import JetPwm
 from asr_autopilot.estimation import NavState
 from asr_autopilot.settings.config import VehicleConfig
 
@@ -51,10 +52,15 @@ class ControlChain:
         self.sway = sway
         self.allocator = Allocator(vehicle.thrusters)
         jets = vehicle.thrusters
+        self.channels = tuple(j.channel for j in jets)
+        # The per-step path: each jet's PWM map in plain floats.
+        self._jet_pwm: tuple[JetPwm, ...] = tuple(
+            vehicle.pwm.for_jet(j.max_forward_n, j.max_reverse_n, j.reversed) for j in jets
+        )
+        # The vectorised path, kept as the reference (reference_command).
         self._fwd = np.array([j.max_forward_n for j in jets])
         self._rev = np.array([j.max_reverse_n for j in jets])
         self._flip = np.array([j.reversed for j in jets])
-        self.channels = tuple(j.channel for j in jets)
         self._thrust_at_pulse = _pulse_tables(vehicle)
         self._jet_index = np.arange(len(jets))
         self.mpc = IncrementalMpc(vehicle.model, mpc, adaptive, sway)
@@ -105,6 +111,34 @@ class ControlChain:
             self.consecutive_failures = 0
         else:
             self.consecutive_failures += 1
+        return self.command(result)
+
+    def command(self, result: MpcResult) -> Command:
+        """The pulses for the MPC's wrench and the wrench they produce: the step after the solve.
+
+        Allocation (eq. 7) and the PWM map on plain floats
+        (:meth:`Allocator.allocate_floats`, :class:`JetPwm`): for four jets the vectorised
+        calls cost ~150 us of NumPy overhead a step, this a few us (tools/bench_chain.py),
+        for the same pulses as :meth:`reference_command` (tests/unit/test_node_parts.py).
+        The applied wrench stays a NumPy product, so it is bit for bit ``L @`` the thrust
+        the map gives for the pulses, as the estimator and the tests compute it.
+        """
+        f_u, f_r = result.tau.tolist()
+        thrust = self.allocator.allocate_floats(f_u, f_r).thrust_n
+        jets = self._jet_pwm
+        pulses = tuple([jet.pulse_us(t) for jet, t in zip(jets, thrust, strict=True)])
+        applied = [jet.thrust_n(p) for jet, p in zip(jets, pulses, strict=True)]
+        return Command(
+            pulses_us=pulses,
+            tau_command=result.tau,
+            tau_applied=self.allocator.L @ np.array(applied),
+            mpc=result,
+        )
+
+    def reference_command(self, result: MpcResult) -> Command:
+        """:meth:`command` by the vectorised calls (:meth:`Allocator.allocate`,
+        :meth:`PwmMap.thrust_to_pwm`): the chain as it was before the float path, kept as
+        the reference that path is tested and benchmarked against."""
         thrust = self.allocator.allocate(result.tau).thrust_n
         pwm = self.vehicle.pwm
         pulses = pwm.thrust_to_pwm(thrust, self._fwd, self._rev, self._flip)

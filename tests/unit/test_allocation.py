@@ -320,3 +320,149 @@ def test_wrench_box_answer_agrees_with_the_closed_form(
     assert ok == want, f"want {want}, got {ok} (corner {corner})"
     if not ok:
         assert not _feasible(corner)
+
+
+# ---------------------------------------------------------------- the float path
+# Allocator.allocate_floats is the per-step path of the control chain; Allocator.allocate,
+# the vectorised implementation, is the reference it must reproduce: thrusts, achieved
+# and unallocated wrench to 1e-12, the same saturation, and (through the PWM map) the
+# same integer pulses. Every failure names its seed and the wrench.
+
+
+def _random_jets(rng: np.random.Generator) -> list[ThrusterSpec]:
+    """2-6 jets anywhere, pointing anywhere, some with no reverse thrust at all."""
+    jets = []
+    for i in range(int(rng.integers(2, 7))):
+        angle = float(rng.choice([0.0, 180.0, 90.0, -90.0, float(rng.uniform(-180.0, 180.0))]))
+        jets.append(
+            ThrusterSpec(
+                name=f"j{i}",
+                channel=i + 1,
+                x_m=float(rng.uniform(-0.3, 0.3)),
+                y_m=float(rng.uniform(-0.3, 0.3)),
+                angle_deg=angle,
+                max_forward_n=float(rng.uniform(0.2, 3.0)),
+                max_reverse_n=float(rng.choice([0.0, float(rng.uniform(0.1, 3.0))])),
+                reversed=bool(rng.integers(2)),
+            )
+        )
+    return jets
+
+
+def _random_wrenches(rng: np.random.Generator, allocator: Allocator, count: int) -> FloatArray:
+    """Wrenches of every kind the chain can ask for: producible ones, ones on the edge of
+    the envelope (every jet at a limit, and 1e-10 either side of it), saturating ones,
+    huge, tiny (about the 1e-12 and 1e-9 thresholds), one axis only, non-finite, and
+    ones whose exact split puts a jet on its limit."""
+    lo, hi = allocator.lower_n, allocator.upper_n
+    capacity = np.abs(allocator.L) @ np.maximum(hi, -lo)
+    taus = np.empty((count, 2))
+    for k in range(count):
+        kind = int(rng.integers(8))
+        if kind == 0:
+            tau = allocator.L @ rng.uniform(lo, hi)
+        elif kind == 1:
+            corner = np.where(rng.integers(2, size=lo.size) == 1, hi, lo)
+            tau = allocator.L @ corner * (1.0 + float(rng.choice([0.0, 1e-10, -1e-10])))
+        elif kind == 2:
+            tau = rng.uniform(-2.0, 2.0, size=2) * capacity
+        elif kind == 3:
+            tau = rng.choice([-1.0, 1.0], size=2) * 10.0 ** rng.uniform(3.0, 300.0, size=2)
+        elif kind == 4:
+            tau = rng.choice([-1.0, 1.0], size=2) * 10.0 ** rng.uniform(-14.0, -8.0, size=2)
+        elif kind == 5:
+            tau = np.zeros(2)
+            tau[int(rng.integers(2))] = rng.uniform(-1.5, 1.5) * capacity.max()
+        elif kind == 6:
+            tau = rng.uniform(-1.5, 1.5, size=2) * capacity
+            tau[int(rng.integers(2))] = rng.choice([math.nan, math.inf, -math.inf])
+        else:
+            u = rng.uniform(lo, hi)
+            j = int(rng.integers(lo.size))
+            u[j] = hi[j] if rng.integers(2) else lo[j]
+            tau = allocator.L @ u
+        taus[k] = tau
+    return taus
+
+
+def _assert_float_path_is_the_reference(
+    allocator: Allocator, taus: FloatArray, seed: int
+) -> list[tuple[FloatArray, tuple[float, ...]]]:
+    """Check every wrench; return (reference thrust, float-path thrust) of each."""
+    lower, upper = allocator.lower_n.tolist(), allocator.upper_n.tolist()
+    thrusts = []
+    for k, tau in enumerate(taus):
+        ref = allocator.allocate(tau)
+        fast = allocator.allocate_floats(float(tau[0]), float(tau[1]))
+        where = f"seed {seed}, wrench {k}: tau = {tau.tolist()!r}"
+        assert len(fast.thrust_n) == ref.thrust_n.size, where
+        np.testing.assert_allclose(fast.thrust_n, ref.thrust_n, rtol=0, atol=1e-12, err_msg=where)
+        np.testing.assert_allclose(fast.achieved, ref.achieved, rtol=0, atol=1e-12, err_msg=where)
+        # (a huge wrench leaves a huge remainder: the same to its last ulps)
+        np.testing.assert_allclose(
+            fast.unallocated, ref.unallocated, rtol=1e-15, atol=1e-12, err_msg=where
+        )
+        assert fast.saturated == ref.saturated, where
+        assert all(lo <= t <= hi for t, lo, hi in zip(fast.thrust_n, lower, upper, strict=True)), (
+            f"{where}: want thrust in [{lower}, {upper}], got {fast.thrust_n}"
+        )
+        thrusts.append((ref.thrust_n, fast.thrust_n))
+    return thrusts
+
+
+@pytest.mark.parametrize("seed", [1401, 1402])
+def test_float_path_gives_the_reference_allocation_and_pulses_for_the_shipped_jets(
+    seed: int,
+) -> None:
+    # given the four jets of vehicle.toml and 1000 seeded wrenches of every kind
+    rng = np.random.default_rng(seed)
+    taus = _random_wrenches(rng, ALLOCATOR, 1000)
+    # then the float path allocates each as the vectorised reference does
+    thrusts = _assert_float_path_is_the_reference(ALLOCATOR, taus, seed)
+    # and through the PWM map the pulses are the same integers
+    jets = VEHICLE.thrusters
+    limits = ([j.max_forward_n for j in jets], [j.max_reverse_n for j in jets])
+    flips = [j.reversed for j in jets]
+    maps = [VEHICLE.pwm.for_jet(j.max_forward_n, j.max_reverse_n, j.reversed) for j in jets]
+    for k, (ref, fast) in enumerate(thrusts):
+        want = VEHICLE.pwm.thrust_to_pwm(ref, *limits, flips).tolist()
+        got = [m.pulse_us(t) for m, t in zip(maps, fast, strict=True)]
+        assert got == want, f"seed {seed}, wrench {k}: tau = {taus[k].tolist()!r}"
+
+
+@pytest.mark.parametrize("seed", range(1410, 1426))
+def test_float_path_gives_the_reference_allocation_for_any_geometry(seed: int) -> None:
+    # given a random set of 2-6 jets (any position, angle and limits, some reverse-less)
+    rng = np.random.default_rng(seed)
+    jets = _random_jets(rng)
+    while np.linalg.matrix_rank(effectiveness_matrix(jets)) < 2:
+        jets = _random_jets(rng)
+    allocator = Allocator(jets)
+    # then on 100 seeded wrenches of every kind the float path is the reference
+    _assert_float_path_is_the_reference(allocator, _random_wrenches(rng, allocator, 100), seed)
+
+
+@pytest.mark.parametrize(
+    "tau",
+    [
+        [0.0, 0.0],
+        [-0.0, -0.0],
+        [4.0, 0.0],
+        [-3.2, 0.0],
+        [0.4, 0.36],
+        [0.4, -0.36],
+        [4.0, 0.3],
+        [1.0, 0.33],
+        [0.0, 0.36],
+        [5.0, 4.0],
+        [1e300, -1e300],
+        [math.nan, 0.1],
+        [math.inf, -math.inf],
+        [1.6, 0.0],  # every jet at 0.4 N, the knot whose pulse is a rounding tie
+    ],
+)
+def test_float_path_on_the_closed_form_cases(tau: list[float]) -> None:
+    _assert_float_path_is_the_reference(ALLOCATOR, np.array([tau]), seed=0)
+    fast = ALLOCATOR.allocate_floats(tau[0], tau[1])
+    assert isinstance(fast.thrust_n, tuple)
+    assert all(type(t) is float for t in (*fast.thrust_n, *fast.achieved, *fast.unallocated))

@@ -3,6 +3,7 @@ the control chain, and the MPC's drift."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -284,6 +285,41 @@ def test_pulses_always_stay_inside_the_pwm_range(
     neutral = chain.neutral()
     assert neutral.pulses_us == (pwm.neutral_us,) * 4
     assert not np.any(neutral.tau_applied)
+
+
+@pytest.mark.parametrize(
+    ("seed", "reversed_jets"), [(1460, ()), (1461, (1, 2)), (1462, (0, 1, 2, 3))]
+)
+def test_the_chains_float_path_gives_the_reference_pulses_and_wrench(
+    seed: int, reversed_jets: tuple[int, ...]
+) -> None:
+    # given the shipped vehicle (some jets wired reversed) and one real MPC step
+    vehicle = CONTROLLER.vehicle
+    jets = tuple(
+        dataclasses.replace(j, reversed=i in reversed_jets) for i, j in enumerate(vehicle.thrusters)
+    )
+    vehicle = dataclasses.replace(vehicle, thrusters=jets)
+    chain = ControlChain(vehicle, CONTROLLER.mpc, CONTROLLER.adaptive)
+    window = np.tile([1.0, -1.0, 0.0, 0.2, 0.0], (CONTROLLER.mpc.prediction_horizon, 1))
+    result = chain.step(_nav(surge_m_s=0.1), window).mpc
+    assert result is not None
+    # when its wrench is replaced by 1500 seeded ones: producible, saturating on either
+    # axis or both, huge, tiny and non-finite
+    rng = np.random.default_rng(seed)
+    taus = rng.uniform([-6.0, -0.6], [6.0, 0.6], size=(1500, 2))
+    taus[::5] *= 1e-11
+    taus[1::7] = rng.uniform([-1e6, -1e6], [1e6, 1e6], size=taus[1::7].shape)
+    taus[2::11, int(rng.integers(2))] = np.nan
+    taus[3::13] = [[np.inf, -np.inf]]
+    for k, tau in enumerate(taus):
+        step = dataclasses.replace(result, tau=tau)
+        fast, ref = chain.command(step), chain.reference_command(step)
+        where = f"seed {seed}, wrench {k}: tau = {tau.tolist()!r}"
+        # then the pulses are the same integers and the applied wrench the same floats
+        assert fast.pulses_us == ref.pulses_us, where
+        assert all(type(p) is int for p in fast.pulses_us), where
+        assert np.array_equal(fast.tau_applied, ref.tau_applied), where
+        assert fast.tau_command is tau and fast.mpc is step
 
 
 def test_the_mpc_prediction_carries_the_robot_with_the_current() -> None:

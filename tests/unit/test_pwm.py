@@ -221,3 +221,97 @@ def test_deadband_just_below_the_span_is_allowed() -> None:
     # everything between 1401 and 1599 is in the deadband
     np.testing.assert_array_equal(pwm.pwm_to_thrust([1401, 1599], 1.0, 1.0), [0.0, 0.0])
     np.testing.assert_allclose(pwm.pwm_to_thrust([1400, 1900], 1.0, 1.0), [-1.0, 1.0])
+
+
+# ---------------------------------------------------------------- the float path
+# JetPwm (PwmMap.for_jet) is the per-step path of the control chain; the vectorised
+# PwmMap.thrust_to_pwm / pwm_to_thrust are the reference. The pulses must be the same
+# integers and the thrusts the same floats, bit for bit. Every failure names its seed.
+
+
+def _random_map(rng: np.random.Generator) -> PwmMap:
+    """A valid map: any neutral inside any range, any deadband below the span, any curve."""
+    neutral = int(rng.integers(1300, 1701))
+    low = neutral - int(rng.integers(50, 501))
+    high = neutral + int(rng.integers(50, 501))
+    span = min(neutral - low, high - neutral)
+    inner = np.sort(rng.uniform(0.0, 1.0, size=int(rng.integers(0, 7))))
+    curve = (0.0, *(float(c) for c in inner if 0.0 < c < 1.0), 1.0)
+    return PwmMap(
+        neutral_us=neutral,
+        min_us=max(low, 800),
+        max_us=min(high, 2200),
+        deadband_us=int(rng.integers(0, min(span, 200))),
+        curve=curve if len(set(curve)) == len(curve) else (0.0, 1.0),
+    )
+
+
+def _edge_thrusts(pwm: PwmMap, fwd_n: float, rev_n: float) -> list[float]:
+    """Thrusts at the edges: the knots, the limits, where a pulse rounds to the next
+    microsecond (x.5 exactly, the rounding ties), each with its float neighbours, and
+    zeros, denormals, huge and non-finite values."""
+    edges: list[float] = [0.0, -0.0, 5e-324, -5e-324, 1e-320, -1e-300, 1.7e308, -1.7e308]
+    edges += [math.nan, math.inf, -math.inf]
+    for limit, sign, span in (
+        (fwd_n, 1.0, pwm.max_us - pwm.neutral_us),
+        (rev_n, -1.0, pwm.neutral_us - pwm.min_us),
+    ):
+        c = np.asarray(pwm.curve)
+        knots_us = np.linspace(0.0, float(span - pwm.deadband_us), len(c))
+        edges += [sign * float(f) * limit for f in c]
+        # the thrust of every half microsecond beyond the deadband edge
+        half_us = np.arange(0.5, span - pwm.deadband_us, 1.0)
+        edges += (sign * limit * np.interp(half_us, knots_us, c)).tolist()
+    edges += [math.nextafter(t, d) for t in list(edges) for d in (math.inf, -math.inf)]
+    return edges
+
+
+def _assert_jet_pwm_is_the_map(
+    pwm: PwmMap, fwd_n: float, rev_n: float, seed: int, rng: np.random.Generator
+) -> None:
+    thrust = np.concatenate(
+        [
+            np.array(_edge_thrusts(pwm, fwd_n, rev_n)),
+            rng.uniform(-1.3 * max(rev_n, 0.1), 1.3 * fwd_n, size=3000),
+            rng.choice([-1.0, 1.0], size=500) * 10.0 ** rng.uniform(-12, 3, size=500),
+        ]
+    )
+    pulses = np.concatenate([np.arange(pwm.min_us - 300, pwm.max_us + 301), [0, 65535, -(2**31)]])
+    for flip in (False, True):
+        jet = pwm.for_jet(fwd_n, rev_n, flip)
+        where = f"seed {seed}, {pwm}, limits {fwd_n} / {rev_n} N, reversed {flip}"
+        want = pwm.thrust_to_pwm(thrust, fwd_n, rev_n, flip).tolist()
+        got = [jet.pulse_us(t) for t in thrust.tolist()]
+        bad = [(t, w, g) for t, w, g in zip(thrust.tolist(), want, got, strict=True) if w != g]
+        assert not bad, f"{where}: (thrust, want pulse, got pulse) {bad[:5]}"
+        assert all(type(g) is int and pwm.min_us <= g <= pwm.max_us for g in got), where
+        want_n = pwm.pwm_to_thrust(pulses, fwd_n, rev_n, flip).tolist()
+        got_n = [jet.thrust_n(p) for p in pulses.tolist()]
+        assert got_n == want_n, where
+
+
+def test_jet_pwm_gives_the_shipped_maps_pulses_and_thrusts_bit_for_bit() -> None:
+    # given vehicle.toml's map and limits, at the edges and on 3500 seeded thrusts
+    _assert_jet_pwm_is_the_map(PWM, FWD_N, REV_N, 14, np.random.default_rng(14))
+
+
+def test_jet_pwm_rounds_the_tie_at_a_knot_as_the_map_does() -> None:
+    # 0.4 of full forward sits on a knot: 1500 + 25 + 2 * 93.75 = 1712.5 us exactly, which
+    # both round half to even (1712; reversed 1287.5 -> 1288), and a little more is 1713
+    for flip, tie_us in ((False, 1712), (True, 1288)):
+        jet = PWM.for_jet(FWD_N, REV_N, flip)
+        assert jet.pulse_us(0.4) == tie_us
+        for thrust in (0.4, math.nextafter(0.4, 1.0), math.nextafter(0.4, 0.0), 0.4 + 1e-12):
+            want = int(PWM.thrust_to_pwm(thrust, FWD_N, REV_N, flip)[0])
+            assert jet.pulse_us(thrust) == want, f"thrust {thrust!r}: want {want}"
+    assert PWM.for_jet(FWD_N, REV_N).pulse_us(0.4 + 1e-12) == 1713
+
+
+@pytest.mark.parametrize("seed", range(1440, 1452))
+def test_jet_pwm_gives_any_maps_pulses_and_thrusts_bit_for_bit(seed: int) -> None:
+    # given a random valid map and random limits, some jets with no reverse thrust
+    rng = np.random.default_rng(seed)
+    pwm = _random_map(rng)
+    fwd_n = float(rng.uniform(0.1, 5.0))
+    rev_n = float(rng.choice([0.0, float(rng.uniform(0.1, 5.0))]))
+    _assert_jet_pwm_is_the_map(pwm, fwd_n, rev_n, seed, rng)
