@@ -49,12 +49,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
-import osqp
-import scipy.sparse as sp
 
 from asr_autopilot.angles import wrap_pi
 from asr_autopilot.control.adaptive import AdaptiveSettings, adaptive_weights
-from asr_autopilot.control.linearise import jacobian_pattern, linearise_along, state_size
+from asr_autopilot.control.linearise import linearise_along, state_size
 from asr_autopilot.control.model import (
     N_INPUT,
     N_STATE,
@@ -63,6 +61,7 @@ from asr_autopilot.control.model import (
     SwayModel,
     discretise,
 )
+from asr_autopilot.control.qp import INF, DaqpBackend, OsqpBackend, QpBackend, QpOutcome
 from asr_autopilot.errors import DimensionError, SettingError
 from asr_autopilot.settings.schema import param
 
@@ -70,10 +69,11 @@ FloatArray = npt.NDArray[np.float64]
 
 _SPEED_ROWS = (StateIndex.SURGE, StateIndex.YAW_RATE)
 _SPEED_ROWS_LIST = tuple(int(i) for i in _SPEED_ROWS)
-#: OSQP's infinity: bounds beyond it are treated as absent.
-_INF = 1e30
+_INF = INF
 #: A constraint whose dual is larger than this (in cost units per constraint unit) is active.
 _ACTIVE_DUAL = 1e-7
+#: A slack above this (m/s, rad/s) means its soft limit gave.
+_ACTIVE_SLACK = 1e-6
 
 
 class Output(str, enum.Enum):
@@ -122,10 +122,19 @@ class MpcSettings:
         hi=1e6,
         doc="R: weights on the increments of F_u and F_r",
     )
+    slack_linear_weight: float = param(
+        1e4,
+        unit="1/(m/s), 1/(rad/s)",
+        doc="rho_1: weight of each slack itself (the exact L1 penalty): above the largest "
+        "multiplier of a speed limit a limit gives only where it must",
+        lo=0.0,
+        hi=1e10,
+    )
     slack_weight: float = param(
         1e4,
-        unit="1/(unit^2)",
-        doc="rho: weight of the squared slack",
+        unit="1/(m/s)^2, 1/(rad/s)^2",
+        doc="rho_2 (rho): weight of each squared slack, the small quadratic term beside "
+        "slack_linear_weight",
         lo=0.0,
         lo_open=True,
         hi=1e10,
@@ -166,13 +175,25 @@ class MpcSettings:
         lo_open=True,
         hi=50.0,
     )
+    solver: str = param(
+        "daqp",
+        unit="-",
+        doc="QP solver: daqp = dual active set, exact (default); osqp = ADMM to eps_abs/eps_rel",
+        choices=("daqp", "osqp"),
+    )
     eps_abs: float = param(
         1e-6, unit="-", doc="OSQP absolute tolerance", lo=0.0, lo_open=True, hi=1e-1
     )
     eps_rel: float = param(
         1e-6, unit="-", doc="OSQP relative tolerance", lo=0.0, lo_open=True, hi=1e-1
     )
-    max_iter: int = param(4000, unit="iterations", doc="OSQP iteration limit", lo=10, hi=100000)
+    max_iter: int = param(
+        4000,
+        unit="iterations",
+        doc="iteration limit of a solve (OSQP: ADMM iterations; DAQP: active-set changes)",
+        lo=10,
+        hi=100000,
+    )
     polishing: bool = param(
         False,
         unit="-",
@@ -214,6 +235,22 @@ class SolveStatus(str, enum.Enum):
     """No plan left; the wrench ramps to zero within the increment limits."""
 
 
+class Slack(enum.IntEnum):
+    """The four slacks, one per soft quantity, after dU in the QP's variables."""
+
+    SURGE_UPPER = 0
+    SURGE_LOWER = 1
+    YAW_RATE_UPPER = 2
+    YAW_RATE_LOWER = 3
+
+
+N_SLACK = len(Slack)
+
+
+def _no_slacks() -> FloatArray:
+    return np.zeros(N_SLACK)
+
+
 @dataclass(frozen=True)
 class MpcResult:
     """One MPC step: the command and what went into it."""
@@ -222,10 +259,12 @@ class MpcResult:
     """Wrench to apply now, [F_u N, F_r N m]; always inside U and dU bounds."""
     status: SolveStatus
     osqp_status: str
+    """The solver's own status text (OSQP's or DAQP's; the name is kept for its readers)."""
     iterations: int
     solve_time_s: float
-    """OSQP's own run time (setup excluded) of this step."""
+    """The solver's own run time (setup excluded) of this step."""
     slack: float
+    """The largest of :attr:`slacks`: no predicted speed exceeds its limit by more."""
     q_weights: FloatArray
     """Output weights used this step (adaptive or fixed)."""
     predicted_states: FloatArray
@@ -235,12 +274,53 @@ class MpcResult:
     active_input_bound: bool
     """A U or dU bound is active in the solution."""
     active_soft_limit: bool = field(default=False)
-    """A soft speed limit needed the slack."""
+    """A soft speed limit needed its slack."""
+    slacks: FloatArray = field(default_factory=_no_slacks)
+    """(4,) the slacks in :class:`Slack` order: m/s over u_max, under u_min, rad/s over
+    r_max, under -r_max, each the largest over the horizon."""
+    solver: str = field(default="")
+    """The backend that solved this step ("daqp", "osqp"; empty when none ran)."""
+    clipped: bool = field(default=False)
+    """The guard after the solve had to move the command into U and dU (by more than
+    :data:`CLIP_TOLERANCE`): the QP's own solution broke a hard bound."""
 
     @property
     def constrained(self) -> bool:
         """Any constraint shaped the solution this step."""
         return self.active_input_bound or self.active_soft_limit
+
+
+@dataclass
+class MpcCounters:
+    """What happened over the controller's life (kept across :meth:`IncrementalMpc.reset`).
+
+    A benchmark or the node reads them; nothing in the control law depends on them.
+    """
+
+    steps: int = 0
+    solved: int = 0
+    fallbacks: int = 0
+    """Steps whose command came from a fallback (a failed solve or a non-finite input)."""
+    fallback_plan: int = 0
+    fallback_neutral: int = 0
+    max_iter_hits: int = 0
+    """Solves ended by the iteration limit (OSQP max_iter, DAQP iter_limit)."""
+    inaccurate: int = 0
+    """OSQP "solved inaccurate" solves (not used)."""
+    solver_failures: int = 0
+    """Any other failed solve: infeasible, non-convex, cycling, a non-finite point."""
+    non_finite_inputs: int = 0
+    clip_count: int = 0
+    """Commands the guard after the solve had to move into U and dU."""
+
+    def as_dict(self) -> dict[str, int]:
+        """The counters by name (for JSON)."""
+        return dict(self.__dict__)
+
+
+#: A command the guard moves by more than this (N, N m) counts as clipped: the QP's
+#: solution broke a U or dU bound by more than any solver tolerance could.
+CLIP_TOLERANCE = 1e-6
 
 
 @dataclass(frozen=True)
@@ -288,7 +368,7 @@ class IncrementalMpc:
         self.out_idx = np.array(s.output_indices)
         self.ny = len(self.out_idx)
         self.n_du = self.nc * N_INPUT
-        self.n_var = self.n_du + 1
+        self.n_var = self.n_du + N_SLACK
         self.q_fixed = np.asarray(s.q_weights, dtype=np.float64)[self.out_idx]
         self._q_fixed_bar2 = np.tile(2.0 * self.q_fixed, self.np_)
         self.r_bar = np.tile(np.asarray(s.r_weights, dtype=np.float64), self.nc)
@@ -327,117 +407,71 @@ class IncrementalMpc:
         self._move_mask = (np.arange(self.nc)[None, :] <= np.arange(self.np_)[:, None]).astype(
             np.float64
         )
-        self._build_constraint_structure()
-        self._solver = osqp.OSQP()
-        self._setup_solver()
+        self._build_qp_structure()
+        self._backend = self._make_backend()
+        self.counters = MpcCounters()
         self.reset()
 
     # ------------------------------------------------------------------ set-up
-    def _build_constraint_structure(self) -> None:
-        nc, np_, n_du = self.nc, self.np_, self.n_du
-        # Soft speed limits at steps 1..Nc and Np only. In the model u and r are each a
-        # first-order lag of one input (eq. 7); after the last move the input is held,
-        # so from step Nc on each speed moves monotonically and its extremes over
-        # Nc..Np are at the two ends: these rows bound every predicted step. With sway
-        # u and r are coupled through v and that argument fails; the held-input tail
-        # also gets a row every Nc steps, where the weak coupling can bend the speeds
-        # (rows at all Np steps would make the QP, and its solve, several times larger).
-        tail = set(range(nc, np_, nc)) if self.sway is not None else set()
-        steps = sorted(set(range(nc)) | tail | {np_ - 1})
+    def _build_qp_structure(self) -> None:
+        """The parts of the QP that never change, and the buffers the steps refresh.
+
+        Variables z = [dU (Nc*2); eps (4, :class:`Slack` order)]. Simple bounds: the dU
+        box and eps >= 0. General rows G: the U rows (tau(k-1) + the running sum of the
+        moves), then one upper row per (speed step, quantity), then one lower row each.
+        """
+        nc, np_, n_du, s = self.nc, self.np_, self.n_du, self.settings
+        # Which steps carry speed rows. With one model held over the horizon (state
+        # linearisation, no sway) u and r are each a first-order lag of one input
+        # (eq. 7) with the input held after the last move, so from step Nc on each
+        # moves monotonically and its extremes over Nc..Np are at the two ends: rows at
+        # steps 1..Nc and Np bound every step. With a model per step (plan
+        # linearisation) or with sway (u and r coupled through v) that argument fails,
+        # and every step gets its rows.
+        steps = list(range(np_)) if self._per_step else sorted(set(range(nc)) | {np_ - 1})
         self._speed_steps = np.array(steps)
         n_speed = len(steps) * len(_SPEED_ROWS)
-        self.n_con = 2 * n_du + 2 * n_speed + 1
-        A = np.zeros((self.n_con, self.n_var))
-        A[:n_du, :n_du] = np.eye(n_du)  # dU bounds
-        A[n_du : 2 * n_du, :n_du] = np.kron(np.tril(np.ones((nc, nc))), np.eye(N_INPUT))  # U
-        self._row_speed_hi = slice(2 * n_du, 2 * n_du + n_speed)
-        self._row_speed_lo = slice(2 * n_du + n_speed, 2 * n_du + 2 * n_speed)
-        A[self._row_speed_hi, n_du] = -1.0
-        A[self._row_speed_lo, n_du] = 1.0
-        A[-1, n_du] = 1.0  # eps >= 0
-        # Sparsity fixed by structure, not by the numbers of one step: a speed row at
-        # step j can depend on move m only if m <= j and the model's Jacobian pattern
-        # links that input to that speed (it does not link F_r to u, nor F_u to r).
-        speed_mask = self._structural_speed_mask()
-        mask = A != 0.0
-        mask[self._row_speed_hi, :n_du] = speed_mask
-        mask[self._row_speed_lo, :n_du] = speed_mask
-        self._A_dense = A
-        self._A_mask_t = mask.T.copy()
-        # Flat (row-major) positions of the pattern's entries in CSC order: column by
-        # column, rows ascending, which is the order OSQP stores Px and Ax in.
-        self._A_csc_order = self._csc_order(mask)
-        self._P_mask_t = np.triu(np.ones((self.n_var, self.n_var), dtype=bool)).T.copy()
-        self._P_mask_t[n_du, :n_du] = False  # no H-eps coupling
-        self._P_mask_t[:n_du, n_du] = False
-        self._P_csc_order = self._csc_order(self._P_mask_t.T)
-        self._P_dense = np.zeros((self.n_var, self.n_var))
-        self._q_lin = np.zeros(self.n_var)
-        self._l = np.full(self.n_con, -_INF)
-        self._u = np.full(self.n_con, _INF)
-        self._l[:n_du] = np.tile(self.dtau_min, nc)
-        self._u[:n_du] = np.tile(self.dtau_max, nc)
-        self._l[-1] = 0.0
+        self.n_speed = n_speed
+        self.n_rows = n_du + 2 * n_speed
+        G = np.zeros((self.n_rows, self.n_var))
+        G[:n_du, :n_du] = np.kron(np.tril(np.ones((nc, nc))), np.eye(N_INPUT))  # U
+        self._row_speed_hi = slice(n_du, n_du + n_speed)
+        self._row_speed_lo = slice(n_du + n_speed, n_du + 2 * n_speed)
+        # Each quantity's rows soften with that quantity's own slack only.
+        hi_cols = np.tile([Slack.SURGE_UPPER, Slack.YAW_RATE_UPPER], len(steps)) + n_du
+        lo_cols = np.tile([Slack.SURGE_LOWER, Slack.YAW_RATE_LOWER], len(steps)) + n_du
+        G[np.arange(n_du, n_du + n_speed), hi_cols] = -1.0  # u - eps_hi <= u_max
+        G[np.arange(n_du + n_speed, self.n_rows), lo_cols] = 1.0  # u + eps_lo >= u_min
+        self._G = G
+        self._lb = np.concatenate([np.tile(self.dtau_min, nc), np.zeros(N_SLACK)])
+        self._ub = np.concatenate([np.tile(self.dtau_max, nc), np.full(N_SLACK, _INF)])
+        self._gl = np.full(self.n_rows, -_INF)
+        self._gu = np.full(self.n_rows, _INF)
         self._speed_max_bar = np.tile(self.speed_max, len(steps))
         self._speed_min_bar = np.tile(self.speed_min, len(steps))
         # Flat positions of the speed rows' entries inside theta_full and x_free.
         st, sr = np.meshgrid(self._speed_steps, np.array(_SPEED_ROWS_LIST), indexing="ij")
         self._speed_state_rows = (st * self.nx + sr).ravel()
+        # Cost: P = blkdiag(2 H, 2 rho_2 I), q = [2 Theta' Qbar E; rho_1 1] (eqs. 12-13).
+        self._P = np.zeros((self.n_var, self.n_var))
+        self._P[n_du:, n_du:] = 2.0 * s.slack_weight * np.eye(N_SLACK)
+        self._q_lin = np.zeros(self.n_var)
+        self._q_lin[n_du:] = s.slack_linear_weight
 
-    def _structural_speed_mask(self) -> npt.NDArray[np.bool_]:
-        """Which (speed row, move) entries of the constraint matrix can be non-zero."""
-        nx = self.nx
-        pattern_a, pattern_b = jacobian_pattern(self.sway)
-        a = np.zeros((self.n_aug, self.n_aug), dtype=bool)
-        a[:nx, :nx] = pattern_a | np.eye(nx, dtype=bool)
-        a[:nx, nx:] = pattern_b
-        a[nx:, nx:] = np.eye(N_INPUT, dtype=bool)
-        reach = np.vstack([pattern_b, np.eye(N_INPUT, dtype=bool)])
-        blocks = np.zeros((self.np_ + 1, len(_SPEED_ROWS), N_INPUT), dtype=bool)
-        for i in range(self.np_):
-            blocks[i] = reach[list(_SPEED_ROWS)]
-            reach = (a.astype(np.int64) @ reach.astype(np.int64)) > 0
-        mask4 = blocks[self._toeplitz_idx[self._speed_steps]]  # (steps, Nc, 2, 2)
-        mask: npt.NDArray[np.bool_] = mask4.transpose(0, 2, 1, 3).reshape(-1, self.n_du)
-        return mask
-
-    @staticmethod
-    def _csc_order(mask: npt.NDArray[np.bool_]) -> npt.NDArray[np.intp]:
-        cols, rows = np.nonzero(mask.T)
-        order: npt.NDArray[np.intp] = rows * mask.shape[1] + cols
-        return order
-
-    @staticmethod
-    def _csc(dense: FloatArray, mask_t: npt.NDArray[np.bool_]) -> sp.csc_matrix:
-        rows, cols = np.nonzero(mask_t.T)
-        # Explicit entries (even zeros) so the pattern never changes between updates.
-        mat = sp.csc_matrix((dense[rows, cols], (rows, cols)), shape=dense.shape)
-        mat.sort_indices()
-        return mat
-
-    def _setup_solver(self) -> None:
+    def _make_backend(self) -> QpBackend:
         s = self.settings
-        # Any positive definite placeholder with the right pattern; step() overwrites it.
-        self._P_dense[:] = np.eye(self.n_var)
-        self._P_dense[self.n_du, self.n_du] = 2.0 * s.slack_weight  # never changes
-        P = self._csc(self._P_dense, self._P_mask_t)
-        A = self._csc(self._A_dense, self._A_mask_t)
-        if P.nnz != int(self._P_mask_t.sum()) or A.nnz != int(self._A_mask_t.sum()):
-            raise AssertionError("QP sparsity pattern lost entries")  # programming error
-        self._solver.setup(
-            P,
-            np.zeros(self.n_var),
-            A,
-            self._l,
-            self._u,
-            verbose=False,
-            eps_abs=s.eps_abs,
-            eps_rel=s.eps_rel,
-            max_iter=s.max_iter,
-            polishing=s.polishing,
-            warm_starting=True,
-            polish_refine_iter=5,
-        )
+        if s.solver == "osqp":
+            P0 = self._P.copy()
+            P0[: self.n_du, : self.n_du] = np.eye(self.n_du)  # any PD placeholder
+            scale = np.ones(self.n_var)
+            # Measured on the paper preset's tight-bound cases of tests/unit/test_mpc.py:
+            # at rho_1 = 1e4, slacks solved for in units of 0.1 take OSQP 720 iterations
+            # (median) to 1e-6 instead of 1100, and none of 30 hits max_iter (2 did).
+            scale[self.n_du :] = min(1.0, 10.0 / math.sqrt(max(s.slack_linear_weight, 1.0)))
+            return OsqpBackend(
+                P0, self._G, s.eps_abs, s.eps_rel, s.max_iter, s.polishing, column_scale=scale
+            )
+        return DaqpBackend(self.n_var, self.n_rows, s.max_iter)
 
     def reset(self, tau_prev: FloatArray | None = None) -> None:
         """Forget the plan; ``tau_prev`` is the wrench now applied (default zero)."""
@@ -445,10 +479,10 @@ class IncrementalMpc:
         self._plan = np.zeros((self.nc, N_INPUT))
         self._plan_next = self.nc  # no usable plan
         self._z_warm = np.zeros(self.n_var)
-        self._q_lin[:] = 0.0
+        self._q_lin[: self.n_du] = 0.0
         self._last_z = np.zeros(self.n_var)
         self._q_last = self.q_fixed
-        self._last_y = np.zeros(self.n_con)
+        self._last_y = np.zeros(self.n_var + self.n_rows)
         self._plan_states: FloatArray | None = None  # (Np, nx) of the last solved plan
         self._plan_taus = np.zeros((self.np_, N_INPUT))
         self._prepared: _Along | None = None
@@ -627,6 +661,7 @@ class IncrementalMpc:
         extra += float(sway_m_s)
         total = float(tau0.sum()) + float(state.sum()) + float(reference.sum()) + extra
         if not math.isfinite(total):
+            self.counters.non_finite_inputs += 1
             return self._fallback(np.where(np.isfinite(tau0), tau0, 0.0), "non-finite input", 0.0)
 
         # Heading continuous with the reference, so the error is the shortest turn.
@@ -652,47 +687,48 @@ class IncrementalMpc:
         else:
             q, q_bar2 = self.q_fixed, self._q_fixed_bar2
 
-        # eqs. 12-13 in OSQP's 1/2 z'Pz + q'z form: P = 2 H, q = 2 Theta' Qbar E.
+        # eqs. 12-13 in the 1/2 z'Pz + q'z form: P = 2 H, q = 2 Theta' Qbar E.
         weighted2 = theta_out.T * q_bar2  # 2 Theta' Qbar
-        P = self._P_dense
+        P = self._P
         np.matmul(weighted2, theta_out, out=P[:n_du, :n_du])
         P[:n_du, :n_du] += self._r_diag2
         np.matmul(weighted2, err_free, out=self._q_lin[:n_du])
 
         speed_theta = theta_full[self._speed_state_rows]
         speed_free = x_free.ravel()[self._speed_state_rows]
-        A = self._A_dense
-        A[self._row_speed_hi, :n_du] = speed_theta
-        A[self._row_speed_lo, :n_du] = speed_theta
-        self._l[n_du : 2 * n_du].reshape(self.nc, N_INPUT)[:] = self.tau_min - tau0
-        self._u[n_du : 2 * n_du].reshape(self.nc, N_INPUT)[:] = self.tau_max - tau0
-        np.subtract(self._speed_max_bar, speed_free, out=self._u[self._row_speed_hi])
-        np.subtract(self._speed_min_bar, speed_free, out=self._l[self._row_speed_lo])
+        G = self._G
+        G[self._row_speed_hi, :n_du] = speed_theta
+        G[self._row_speed_lo, :n_du] = speed_theta
+        gl, gu = self._gl, self._gu
+        gl[:n_du].reshape(self.nc, N_INPUT)[:] = self.tau_min - tau0
+        gu[:n_du].reshape(self.nc, N_INPUT)[:] = self.tau_max - tau0
+        np.subtract(self._speed_max_bar, speed_free, out=gu[self._row_speed_hi])
+        np.subtract(self._speed_min_bar, speed_free, out=gl[self._row_speed_lo])
 
-        self._solver.update(
-            Px=P.take(self._P_csc_order),
-            Ax=A.take(self._A_csc_order),
-            q=self._q_lin,
-            l=self._l,
-            u=self._u,
-        )
-        self._solver.warm_start(x=self._z_warm)
-        res = self._solver.solve(raise_error=False)
-        info = res.info
-        # The solver's own clock: the pure core reads none.
-        wall = float(info.solve_time) + float(info.polish_time)
-        z = np.asarray(res.x, dtype=np.float64)
-        if info.status_val != osqp.SolverStatus.OSQP_SOLVED or not np.isfinite(z).all():
-            return self._fallback(tau0, str(info.status), wall, int(info.iter))
+        sol = self._backend.solve(P, self._q_lin, G, self._lb, self._ub, gl, gu, self._z_warm)
+        self.counters.steps += 1
+        if sol.outcome is not QpOutcome.SOLVED:
+            self._count_failure(sol.outcome)
+            return self._fallback(tau0, sol.status, sol.solve_time_s, sol.iterations)
+        self.counters.solved += 1
 
+        z, y = sol.z, sol.y
         du = z[:n_du]
         plan = du.reshape(self.nc, N_INPUT)
-        tau = self._clip_command(tau0 + plan[0], tau0)
-        y = np.asarray(res.y, dtype=np.float64)
+        raw = tau0 + plan[0]
+        tau = self._clip_command(raw, tau0)
+        # The QP's own rows keep its plan inside U and dU; the clip is a guard, counted
+        # when it has to act beyond the solvers' precision.
+        clipped = bool(np.abs(tau - raw).max() > CLIP_TOLERANCE)
+        self.counters.clip_count += clipped
         self._last_z, self._last_y = z, y
         self._q_last = q
-        active_input = bool(np.abs(y[: 2 * n_du]).max() > _ACTIVE_DUAL)
-        slack = float(max(z[n_du], 0.0))
+        n_var = self.n_var
+        active_input = bool(
+            max(np.abs(y[:n_du]).max(), np.abs(y[n_var : n_var + n_du]).max()) > _ACTIVE_DUAL
+        )
+        slacks = np.maximum(z[n_du:], 0.0)
+        slack = float(slacks.max())
         predicted = x_free + (theta_full @ du).reshape(self.np_, self.nx)
         self._plan_states = predicted
         self._prepared = None
@@ -704,34 +740,63 @@ class IncrementalMpc:
         warm = self._z_warm
         warm[: n_du - N_INPUT] = du[N_INPUT:]
         warm[n_du - N_INPUT : n_du] = 0.0
-        warm[n_du] = slack
+        warm[n_du:] = slacks
         self.tau_prev = tau
         return MpcResult(
             tau=tau,
             status=SolveStatus.SOLVED,
-            osqp_status=str(info.status),
-            iterations=int(info.iter),
-            solve_time_s=wall,
+            osqp_status=sol.status,
+            iterations=sol.iterations,
+            solve_time_s=sol.solve_time_s,
             slack=slack,
             q_weights=q,
             predicted_states=predicted[:, :N_STATE],
             delta_plan=plan,
             active_input_bound=active_input,
-            active_soft_limit=slack > 1e-6,
+            active_soft_limit=slack > _ACTIVE_SLACK,
+            slacks=slacks,
+            solver=self._backend.name,
+            clipped=clipped,
         )
 
     def last_qp(self) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
-        """The QP of the last solved step as dense (P, q, A, l, u), for checks and tests.
+        """The QP of the last step as dense (P, q, A, l, u), for checks and tests.
 
-        P is the full symmetric matrix of OSQP's ``1/2 z'Pz + q'z``; ``l <= Az <= u``.
+        P is the full symmetric matrix of ``1/2 z'Pz + q'z`` and ``l <= Az <= u`` with
+        A = [I; G]: the simple bounds first, then the U rows, the upper speed rows and the
+        lower speed rows (OSQP's form; DAQP gets the same numbers as bounds plus G).
         """
-        P = np.triu(self._P_dense)
-        P = P + np.triu(P, 1).T
-        return P, self._q_lin.copy(), self._A_dense.copy(), self._l.copy(), self._u.copy()
+        A = np.vstack([np.eye(self.n_var), self._G])
+        lo = np.concatenate([self._lb, self._gl])
+        hi = np.concatenate([self._ub, self._gu])
+        return self._P.copy(), self._q_lin.copy(), A, lo, hi
 
     def last_solution(self) -> tuple[FloatArray, FloatArray]:
-        """Primal [dU; eps] and dual solution of the last solved QP."""
+        """Primal [dU; eps] and dual (one per row of ``last_qp``'s A) of the last solved QP."""
         return self._last_z.copy(), self._last_y.copy()
+
+    def speed_rows(self) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """The horizon steps (0-based) carrying speed rows, and the rows' dU part as
+        (upper rows, lower rows) of ``last_qp``'s G, for checks against the prediction."""
+        n_du = self.n_du
+        return (
+            self._speed_steps.copy(),
+            self._G[self._row_speed_hi, :n_du].copy(),
+            self._G[self._row_speed_lo, :n_du].copy(),
+        )
+
+    def set_iteration_limit(self, iterations: int) -> None:
+        """Change the solver's iteration limit now (tests use it to force failures)."""
+        self._backend.set_iteration_limit(iterations)
+
+    def _count_failure(self, outcome: QpOutcome) -> None:
+        c = self.counters
+        if outcome is QpOutcome.MAX_ITER:
+            c.max_iter_hits += 1
+        elif outcome is QpOutcome.INACCURATE:
+            c.inaccurate += 1
+        else:
+            c.solver_failures += 1
 
     def _clip_command(self, tau: FloatArray, tau0: FloatArray) -> FloatArray:
         """Keep the command inside U and inside tau(k-1) + [dU_min, dU_max]."""
@@ -742,13 +807,16 @@ class IncrementalMpc:
     def _fallback(
         self, tau0: FloatArray, why: str, wall_s: float, iterations: int = 0
     ) -> MpcResult:
+        self.counters.fallbacks += 1
         if self._plan_next < self.nc:
             tau = self._clip_command(tau0 + self._plan[self._plan_next], tau0)
             self._plan_next += 1
             status = SolveStatus.FALLBACK_PLAN
+            self.counters.fallback_plan += 1
         else:
             tau = self._clip_command(np.zeros(N_INPUT), tau0)  # ramp to zero
             status = SolveStatus.FALLBACK_NEUTRAL
+            self.counters.fallback_neutral += 1
         self._z_warm = np.zeros(self.n_var)
         self._plan_states = None
         self._prepared = None
@@ -764,4 +832,5 @@ class IncrementalMpc:
             predicted_states=np.full((self.np_, N_STATE), np.nan),
             delta_plan=np.zeros((self.nc, N_INPUT)),
             active_input_bound=False,
+            solver=self._backend.name,
         )

@@ -236,6 +236,7 @@ DEFAULT_REFS: tuple[ParamRef, ...] = (
     ParamRef("MPC_R_FU", "mpc", "r_weights", 0, "F_u"),
     ParamRef("MPC_R_FR", "mpc", "r_weights", 1, "F_r"),
     ParamRef("MPC_RHO", "mpc", "slack_weight"),
+    ParamRef("MPC_RHO_LIN", "mpc", "slack_linear_weight"),
     ParamRef("MPC_NP", "mpc", "prediction_horizon"),
     ParamRef("MPC_NC", "mpc", "control_horizon"),
     ParamRef("MPC_FU_MIN", "mpc", "tau_min", 0, "F_u"),
@@ -253,6 +254,9 @@ DEFAULT_REFS: tuple[ParamRef, ...] = (
     ParamRef("MPC_EPS_REL", "mpc", "eps_rel"),
     ParamRef("MPC_MAX_ITER", "mpc", "max_iter"),
     ParamRef("MPC_POLISH", "mpc", "polishing"),
+    ParamRef("MPC_SOLVER", "mpc", "solver"),
+    ParamRef("MPC_LIN", "mpc", "linearisation"),
+    ParamRef("MPC_OUTPUT", "mpc", "output"),
     ParamRef("ADPT_ENABLE", "adaptive", "enabled"),
     *(ParamRef(f"ADPT_K_{s.upper()}", "adaptive", "gain", i, s) for i, s in enumerate(_XYZUR)),
     *(

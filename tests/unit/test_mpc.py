@@ -186,9 +186,9 @@ def test_constrained_solution_satisfies_kkt(seed: int) -> None:
     mpc = IncrementalMpc(MODEL, TIGHT)
     result = mpc.step(state, reference, tau_prev=tau_prev)
     assert result.status is SolveStatus.SOLVED
-    # then the OSQP point is a KKT point of the QP: optimal, not just feasible
+    # then the solver's point is a KKT point of the QP: optimal, not just feasible
     z, y = mpc.last_solution()
-    np.testing.assert_allclose(z[:-1], result.delta_plan.ravel())
+    np.testing.assert_allclose(z[: mpc.n_du], result.delta_plan.ravel())
     res = kkt_residuals(mpc, z, y)
     assert res["stationarity"] < 1e-6, res
     assert res["primal"] < 1e-7, res
@@ -212,7 +212,7 @@ def test_some_constrained_cases_really_are_constrained() -> None:
 
 def test_default_tolerance_is_accurate_where_osqp_default_is_not() -> None:
     # DESIGN.md: OSQP's default 1e-3 gives errors of the order of the output; the
-    # shipped 1e-6 does not. Compared with a 1e-9 solve of the same QP.
+    # shipped 1e-6 does not. Compared with DAQP's exact solve of the same QP.
     rng = np.random.default_rng(3)
     worst = {1e-3: 0.0, 1e-6: 0.0}
     for _ in range(30):
@@ -221,7 +221,7 @@ def test_default_tolerance_is_accurate_where_osqp_default_is_not() -> None:
         ref = line_reference(0.0, 15, east_m=1.0)
         exact = IncrementalMpc(MODEL, TIGHT).step(state, ref, tau_prev=tau_prev).tau
         for eps, so_far in worst.items():
-            s = dataclasses.replace(TIGHT, eps_abs=eps, eps_rel=eps, max_iter=4000)
+            s = dataclasses.replace(TIGHT, solver="osqp", eps_abs=eps, eps_rel=eps, max_iter=4000)
             got = IncrementalMpc(MODEL, s).step(state, ref, tau_prev=tau_prev).tau
             worst[eps] = max(so_far, float(np.max(np.abs(got - exact))))
     assert worst[1e-6] < 5e-4, worst  # measured 1.9e-4 N over these 30 cases
@@ -253,8 +253,10 @@ def test_slack_softens_the_surge_limit_and_only_as_much_as_needed() -> None:
     assert result.status is SolveStatus.SOLVED
     u_pred = result.predicted_states[:, 3]
     assert np.all(u_pred <= 0.3 + result.slack + 1e-6), (u_pred.max(), result.slack)
-    # and with a cheap slack the limit gives way more than with the default
-    cheap = IncrementalMpc(MODEL, dataclasses.replace(s, slack_weight=1e-3))
+    # and with a cheap slack (both weights: the default linear one alone holds the limit
+    # exactly) the limit gives way more than with the default
+    cheap_s = dataclasses.replace(s, slack_weight=1e-3, slack_linear_weight=0.0)
+    cheap = IncrementalMpc(MODEL, cheap_s)
     cheap_result = cheap.step(x, fast, tau_prev=np.array([2.0, 0.0]))
     assert cheap_result.slack > result.slack
     assert cheap_result.predicted_states[:, 3].max() > u_pred.max()
@@ -339,8 +341,8 @@ def test_solver_failure_falls_back_to_the_plan_then_ramps_to_neutral() -> None:
     ref = line_reference(0.0, 15, east_m=2.0)
     first = mpc.step(np.zeros(5), ref, tau_prev=np.array([2.0, 0.5]))
     assert first.status is SolveStatus.SOLVED
-    # when the solver can no longer solve (10 iterations cannot reach 1e-6 here)
-    mpc._solver.update_settings(max_iter=10)
+    # when the solver can no longer solve (one active-set change cannot reach the optimum)
+    mpc.set_iteration_limit(1)
     statuses = []
     taus = [first.tau]
     for k in range(1, 30):  # 4 N at 0.3 N per step takes 14 steps to reach zero

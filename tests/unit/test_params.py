@@ -97,6 +97,32 @@ def test_spot_checks() -> None:
     assert {"MPC_FU_MIN", "MPC_DFR_MAX", "MPC_R_MAX", "ADPT_K_X", "EKF_GATE_PROB"} <= set(by_name)
 
 
+def test_every_mpc_setting_has_a_param() -> None:
+    # A ground station can tune every MPC setting, each element of a tuple included.
+    # dt_s is the loop's period, which the node's clock and the SITL share: not a knob.
+    covered = {(s.field, s.index) for s in DEFAULT_SPECS if s.section == "mpc"}
+    defaults = MpcSettings()
+    for fld in dataclasses.fields(MpcSettings):
+        if fld.name == "dt_s":
+            continue
+        value = getattr(defaults, fld.name)
+        indices = range(len(value)) if isinstance(value, tuple) else [None]
+        for i in indices:
+            assert (fld.name, i) in covered, f"want an MPC_* param for mpc.{fld.name}[{i}]"
+
+
+def test_the_solver_is_a_choice_param() -> None:
+    by_name = {s.name: s for s in DEFAULT_SPECS}
+    solver = by_name["MPC_SOLVER"]
+    assert (solver.field, solver.kind, solver.choices) == ("solver", "enum", ("daqp", "osqp"))
+    s = store()
+    assert s.get("MPC_SOLVER") == 0.0  # daqp
+    assert s.set("MPC_SOLVER", 1.0).accepted
+    assert s.settings("mpc").solver == "osqp"
+    assert by_name["MPC_RHO_LIN"].field == "slack_linear_weight"
+    assert by_name["MPC_RHO"].field == "slack_weight"
+
+
 def test_bad_specs_are_refused() -> None:
     with pytest.raises(ParamSpecError, match="want 1-16"):
         ParamSpec.of("MPC_PREDICTION_HORIZON", MpcSettings, "mpc", "prediction_horizon")
