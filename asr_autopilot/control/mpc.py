@@ -464,10 +464,10 @@ class IncrementalMpc:
             P0 = self._P.copy()
             P0[: self.n_du, : self.n_du] = np.eye(self.n_du)  # any PD placeholder
             scale = np.ones(self.n_var)
-            # Measured on the paper preset's tight-bound cases of tests/unit/test_mpc.py:
-            # at rho_1 = 1e4, slacks solved for in units of 0.1 take OSQP 720 iterations
-            # (median) to 1e-6 instead of 1100, and none of 30 hits max_iter (2 did).
-            scale[self.n_du :] = min(1.0, 10.0 / math.sqrt(max(s.slack_linear_weight, 1.0)))
+            # Slacks in units of 1/sqrt(rho_1): measured with rho_1 = 1e4 (units of 0.01)
+            # on 50 of the paper preset's QPs, OSQP solves all in 4000 iterations, where
+            # 2-7 hit max_iter with the slacks unscaled (see qp._OSQP_SCALING).
+            scale[self.n_du :] = min(1.0, 1.0 / math.sqrt(max(s.slack_linear_weight, 1.0)))
             return OsqpBackend(
                 P0, self._G, s.eps_abs, s.eps_rel, s.max_iter, s.polishing, column_scale=scale
             )

@@ -61,12 +61,13 @@ _DAQP_ITERATION_LIMIT = -4
 #: rad/s; 1e-9 keeps the plan inside the bounds to well below anything that matters,
 #: and below the 1e-6 N at which the MPC counts a clip of the command.
 _DAQP_PRIMAL_TOL = 1e-9
-#: OSQP settings measured on the flown QPs (tools/bench_mpc.py --solver osqp): without
-#: Ruiz scaling and with the termination check every 5th iteration instead of every
-#: one, a solve takes about half the time to the same tolerance. Scaling buys nothing
-#: here because P and G are already balanced by the weights, and the check itself
-#: (two residual norms) costs as much as an iteration on a problem this small.
-_OSQP_SCALING = 0
+#: OSQP settings measured on the paper preset's QPs of tests/unit/test_mpc.py and
+#: test_mpc_qp.py (the tight-bound cases and the cases on a speed limit, 50 QPs, with
+#: the slacks scaled as the MPC does): one Ruiz iteration instead of ten and the
+#: termination check every 5th iteration, not every 25th, solve all 50 in 4000
+#: iterations (median 580 and 295) where the defaults left 1 at max_iter (1300 and 815)
+#: and ended 3e-4 N from the exact solution; no scaling at all left 5 unsolved.
+_OSQP_SCALING = 1
 _OSQP_CHECK_TERMINATION = 5
 
 
