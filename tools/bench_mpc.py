@@ -29,17 +29,30 @@ import math
 import sys
 import time
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 import osqp
 import scipy.sparse as sp
 
+from asr_autopilot.control.linearise import rk4
 from asr_autopilot.control.model import ModelParams, discretise, rk4_step
-from asr_autopilot.control.mpc import IncrementalMpc, MpcSettings
-from asr_autopilot.errors import AsrError
-from asr_autopilot.guidance.scenarios import make_scenario
-from asr_autopilot.settings.config import ControllerConfig, load_controller, preset_path
+from asr_autopilot.control.mpc import (
+    IncrementalMpc,
+    MpcCounters,
+    MpcSettings,
+    SolveStatus,
+    StepParts,
+)
+from asr_autopilot.guidance.scenarios import Scenario, make_scenario
+from asr_autopilot.settings.autopilot import AutopilotConfig, load_autopilot
+from asr_autopilot.settings.config import (
+    ControllerConfig,
+    config_dir,
+    load_controller,
+    preset_path,
+)
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -49,10 +62,6 @@ FloatArray = npt.NDArray[np.float64]
 AGREEMENT_N = 5e-3
 
 
-class BaselineError(AsrError, RuntimeError):
-    """The textbook baseline's solve failed (the benchmark has no result)."""
-
-
 class TextbookMpc:
     """The incremental MPC transcribed loop by loop, OSQP set up anew each step."""
 
@@ -60,7 +69,10 @@ class TextbookMpc:
         self.model = model
         self.s = s
 
-    def step(self, state: FloatArray, reference: FloatArray, tau_prev: FloatArray) -> FloatArray:
+    def step(
+        self, state: FloatArray, reference: FloatArray, tau_prev: FloatArray
+    ) -> FloatArray | None:
+        """The command, or None when OSQP does not solve (counted by the caller)."""
         s = self.s
         nx, nu, np_, nc = 5, 2, s.prediction_horizon, s.control_horizon
         x0 = state.copy()
@@ -109,12 +121,16 @@ class TextbookMpc:
                 R[j * nu + b, j * nu + b] = s.r_weights[b]
         E = free - reference.ravel()
         H = Theta.T @ Q @ Theta + R
-        nv = nc * nu + 1
+        # z = [dU; eps_u_over, eps_u_under, eps_r_over, eps_r_under], each slack costing
+        # rho_1 eps + rho_2 eps^2
+        nv = nc * nu + 4
         P = np.zeros((nv, nv))
         P[: nc * nu, : nc * nu] = 2 * H
-        P[-1, -1] = 2 * s.slack_weight
         q = np.zeros(nv)
         q[: nc * nu] = 2 * Theta.T @ Q @ E
+        for k in range(4):
+            P[nc * nu + k, nc * nu + k] = 2 * s.slack_weight
+            q[nc * nu + k] = s.slack_linear_weight
         rows: list[FloatArray] = []
         lo: list[float] = []
         hi: list[float] = []
@@ -134,28 +150,29 @@ class TextbookMpc:
                 lo.append(s.tau_min[b] - tau_prev[b])
                 hi.append(s.tau_max[b] - tau_prev[b])
         limits = (
-            (3, s.surge_min_m_s, s.surge_max_m_s),
-            (4, -s.yaw_rate_max_rad_s, s.yaw_rate_max_rad_s),
+            (3, s.surge_min_m_s, s.surge_max_m_s, nc * nu, nc * nu + 1),
+            (4, -s.yaw_rate_max_rad_s, s.yaw_rate_max_rad_s, nc * nu + 2, nc * nu + 3),
         )
-        for i in range(np_):  # soft speed limits at every step
-            for idx, vmin, vmax in limits:
+        for i in range(np_):  # soft speed limits at every step, each with its own slacks
+            for idx, vmin, vmax, over, under in limits:
                 r = np.zeros(nv)
                 r[: nc * nu] = Theta[i * nx + idx]
-                r[-1] = -1.0
+                r[over] = -1.0
                 rows.append(r)
                 lo.append(-osqp.constant("OSQP_INFTY"))
                 hi.append(vmax - free[i * nx + idx])
                 r = np.zeros(nv)
                 r[: nc * nu] = Theta[i * nx + idx]
-                r[-1] = 1.0
+                r[under] = 1.0
                 rows.append(r)
                 lo.append(vmin - free[i * nx + idx])
                 hi.append(osqp.constant("OSQP_INFTY"))
-        r = np.zeros(nv)
-        r[-1] = 1.0
-        rows.append(r)
-        lo.append(0.0)
-        hi.append(osqp.constant("OSQP_INFTY"))
+        for k in range(4):
+            r = np.zeros(nv)
+            r[nc * nu + k] = 1.0
+            rows.append(r)
+            lo.append(0.0)
+            hi.append(osqp.constant("OSQP_INFTY"))
         solver = osqp.OSQP()
         solver.setup(
             sp.csc_matrix(np.triu(P)),
@@ -171,57 +188,181 @@ class TextbookMpc:
         )
         res = solver.solve(raise_error=False)
         if res.info.status_val != osqp.SolverStatus.OSQP_SOLVED:
-            raise BaselineError(f"baseline did not solve: {res.info.status}")
+            return None
         tau: FloatArray = tau_prev + np.asarray(res.x[:nu])
         return tau
 
 
 @dataclass
-class Timings:
-    """Step times (s) of both controllers and how far their commands differ."""
+class Run:
+    """Per-step times (s) of one controller over closed-loop runs, and what it counted."""
 
+    step_s: list[float] = field(default_factory=list)
+    """step() + prepare(): the computing of one control period."""
+    step_only_s: list[float] = field(default_factory=list)
+    prepare_s: list[float] = field(default_factory=list)
+    parts: list[StepParts] = field(default_factory=list)
+    counters: dict[str, int] = field(default_factory=dict)
+
+    def add_counters(self, counters: MpcCounters) -> None:
+        for key, value in counters.as_dict().items():
+            self.counters[key] = self.counters.get(key, 0) + value
+
+
+@dataclass
+class Baseline:
+    """The other controller, timed on some of the same steps, right after ours."""
+
+    name: str
     ours_s: list[float] = field(default_factory=list)
-    ours_on_baseline_steps_s: list[float] = field(default_factory=list)
-    baseline_s: list[float] = field(default_factory=list)
+    theirs_s: list[float] = field(default_factory=list)
+    failures: int = 0
     max_difference_n: float = 0.0
 
 
-def run_closed_loop(config: ControllerConfig, steps: int, baseline_every: int) -> Timings:
-    """The fast MPC in closed loop on the rectangle; every ``baseline_every``-th step the
-    textbook port solves the same problem right after it, so both are timed under the
-    same machine conditions (a shared VM's speed drifts over seconds)."""
-    scenario = make_scenario(
-        "rectangle",
+def _scenario(config: ControllerConfig, name: str) -> Scenario:
+    return make_scenario(
+        name,
         speed_m_s=config.guidance.cruise_speed_m_s,
         corner_radius_m=config.guidance.corner_radius_m,
     )
+
+
+def run_paper(config: ControllerConfig, steps: int, every: int) -> tuple[Run, Baseline]:
+    """The paper preset in closed loop on the rectangle; every ``every``-th step the textbook
+    port solves the same problem right after it, so both are timed under the same machine
+    conditions (a shared VM's speed drifts over seconds)."""
+    scenario = _scenario(config, "rectangle")
     model, s = config.vehicle.model, config.mpc
-    mpc = IncrementalMpc(model, s, config.adaptive)
-    baseline = TextbookMpc(model, s)
+    mpc = IncrementalMpc(model, s, config.adaptive, clock=time.perf_counter)
+    textbook = TextbookMpc(model, s)
+    run, base = Run(), Baseline(name="textbook port (loops, OSQP set up every step)")
     x = np.asarray(scenario.initial_state, dtype=np.float64)
-    out = Timings()
     for k in range(steps):
         ref = scenario.trajectory.window(k * s.dt_s, s.dt_s, s.prediction_horizon)
         prev = mpc.tau_prev.copy()
         t0 = time.perf_counter()
         result = mpc.step(x, ref)
-        out.ours_s.append(time.perf_counter() - t0)
-        if k % baseline_every == 0:
-            out.ours_on_baseline_steps_s.append(out.ours_s[-1])
+        t1 = time.perf_counter()
+        mpc.prepare()
+        t2 = time.perf_counter()
+        run.step_s.append(t2 - t0)
+        run.step_only_s.append(t1 - t0)
+        run.prepare_s.append(t2 - t1)
+        run.parts.append(mpc.last_parts_s)
+        if k % every == 0:
+            base.ours_s.append(t2 - t0)
             t0 = time.perf_counter()
-            tau = baseline.step(x, ref, prev)
-            out.baseline_s.append(time.perf_counter() - t0)
-            out.max_difference_n = max(
-                out.max_difference_n, float(np.max(np.abs(tau - result.tau)))
-            )
+            tau = textbook.step(x, ref, prev)
+            base.theirs_s.append(time.perf_counter() - t0)
+            if tau is None:
+                base.failures += 1
+            else:
+                diff = float(np.max(np.abs(tau - result.tau)))
+                base.max_difference_n = max(base.max_difference_n, diff)
         x = rk4_step(model, x, result.tau, s.dt_s, config.sim.rk4_substeps)
-    return out
+    run.add_counters(mpc.counters)
+    return run, base
+
+
+def run_flown(
+    flown: AutopilotConfig, steps: int, every: int, other_solver: str
+) -> tuple[Run, Baseline]:
+    """What the robot flies on line-y3 and the rectangle, each ``steps`` long, the plant the
+    MPC's own model with sway (the wrench acting directly). A shadow controller with the
+    other backend steps on the same states (its commands unused, so it keeps its own warm
+    start) and is timed every ``every``-th step right after ours."""
+    config, sway = flown.controller, flown.ekf.sway_model()
+    model, s = config.vehicle.model, config.mpc
+    run = Run()
+    base = Baseline(name=f"the same controller on {other_solver}")
+    for path in ("line-y3", "rectangle"):
+        scenario = _scenario(config, path)
+        mpc = IncrementalMpc(model, s, config.adaptive, sway, clock=time.perf_counter)
+        shadow_s = dataclasses.replace(s, solver=other_solver)
+        shadow = IncrementalMpc(model, shadow_s, config.adaptive, sway)
+        x = np.append(np.asarray(scenario.initial_state, dtype=np.float64), 0.0)[None, :]
+        for k in range(steps):
+            ref = scenario.trajectory.window(k * s.dt_s, s.dt_s, s.prediction_horizon)
+            state, v = x[0, :5], float(x[0, 5])
+            prev = mpc.tau_prev.copy()
+            t0 = time.perf_counter()
+            result = mpc.step(state, ref, sway_m_s=v)
+            t1 = time.perf_counter()
+            mpc.prepare()
+            t2 = time.perf_counter()
+            run.step_s.append(t2 - t0)
+            run.step_only_s.append(t1 - t0)
+            run.prepare_s.append(t2 - t1)
+            run.parts.append(mpc.last_parts_s)
+            t0 = time.perf_counter()
+            other = shadow.step(state, ref, tau_prev=prev, sway_m_s=v)
+            shadow.prepare()
+            t_other = time.perf_counter() - t0
+            if k % every == 0:
+                base.ours_s.append(run.step_s[-1])
+                base.theirs_s.append(t_other)
+            if other.status is not SolveStatus.SOLVED:
+                base.failures += 1
+            elif result.status is SolveStatus.SOLVED:
+                diff = float(np.max(np.abs(other.tau - result.tau)))
+                base.max_difference_n = max(base.max_difference_n, diff)
+            x = rk4(model, sway, x, result.tau[None, :], s.dt_s)
+        run.add_counters(mpc.counters)
+    return run, base
+
+
+def _median_us(values: list[float]) -> float:
+    return float(np.median(np.array(values))) * 1e6 if values else 0.0
+
+
+def report_of(preset: str, solver: str, run: Run, base: Baseline) -> dict[str, Any]:
+    """The JSON object (times in microseconds; medians unless named p99)."""
+    us = np.array(run.step_s) * 1e6
+    parts = {
+        "prepare_us": _median_us(run.prepare_s),
+        "prediction_us": _median_us([p.prediction_s for p in run.parts]),
+        "qp_build_us": _median_us([p.qp_build_s for p in run.parts]),
+        "solve_us": _median_us([p.solve_s for p in run.parts]),
+        "rest_us": _median_us([p.rest_s for p in run.parts]),
+    }
+    same = _median_us(base.ours_s)
+    theirs = _median_us(base.theirs_s)
+    return {
+        "preset": preset,
+        "solver": solver,
+        "steps": len(run.step_s),
+        "median_us": float(np.median(us)),
+        "p99_us": float(np.percentile(us, 99)),
+        "step_median_us": _median_us(run.step_only_s),
+        "step_p99_us": float(np.percentile(np.array(run.step_only_s) * 1e6, 99)),
+        "parts_median_us": parts,
+        "fallbacks": run.counters.get("fallbacks", 0),
+        "max_iter_hits": run.counters.get("max_iter_hits", 0),
+        "clip_count": run.counters.get("clip_count", 0),
+        "counters": run.counters,
+        "baseline": base.name,
+        "median_same_steps_us": same,
+        "baseline_median_us": theirs,
+        "ratio": theirs / same if same > 0 else None,
+        "baseline_failures": base.failures,
+        "max_command_difference": base.max_difference_n,
+    }
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point; see the module docstring."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0] if __doc__ else None)
-    parser.add_argument("--steps", type=int, default=1500, help="closed-loop steps to time")
+    parser.add_argument("--preset", choices=("paper", "flown"), default="paper")
+    parser.add_argument(
+        "--solver", choices=("daqp", "osqp"), default=None, help="QP backend (default: preset's)"
+    )
+    parser.add_argument(
+        "--steps",
+        type=int,
+        default=None,
+        help="closed-loop steps to time (paper: 1500 of the rectangle; flown: 1200 of each path)",
+    )
     parser.add_argument(
         "--baseline-steps",
         type=int,
@@ -243,51 +384,62 @@ def main(argv: list[str] | None = None) -> int:
         help=f"largest allowed command difference (default {AGREEMENT_N} N)",
     )
     args = parser.parse_args(argv)
-    config = load_controller(preset_path("paper"))
+    flown = load_autopilot(config_dir() / "autopilot.toml")
+    config = load_controller(preset_path("paper")) if args.preset == "paper" else flown.controller
+    mpc_s = config.mpc
+    if args.solver is not None:
+        mpc_s = dataclasses.replace(mpc_s, solver=args.solver)
     if args.eps is not None:
-        mpc = dataclasses.replace(
-            config.mpc, eps_abs=args.eps, eps_rel=args.eps, max_iter=1_000_000
-        )
-        config = dataclasses.replace(config, mpc=mpc)
-    every = max(1, args.steps // max(1, args.baseline_steps))
-    timings = run_closed_loop(config, args.steps, every)
-    worst = timings.max_difference_n
-    us = np.array(timings.ours_s) * 1e6
-    same_us = np.array(timings.ours_on_baseline_steps_s) * 1e6
-    base_us = np.array(timings.baseline_s) * 1e6
-    report = {
-        "median_us": float(np.median(us)),
-        "p99_us": float(np.percentile(us, 99)),
-        "median_same_steps_us": float(np.median(same_us)),
-        "baseline_median_us": float(np.median(base_us)),
-        "ratio": float(np.median(base_us) / np.median(same_us)),
-        "max_command_difference": worst,
-    }
+        mpc_s = dataclasses.replace(mpc_s, eps_abs=args.eps, eps_rel=args.eps, max_iter=1_000_000)
+    config = dataclasses.replace(config, mpc=mpc_s)
+    if args.preset == "paper":
+        steps = 1500 if args.steps is None else args.steps
+        every = max(1, steps // max(1, args.baseline_steps))
+        run, base = run_paper(config, steps, every)
+    else:
+        steps = 1200 if args.steps is None else args.steps
+        every = max(1, 2 * steps // max(1, args.baseline_steps))
+        other = "osqp" if mpc_s.solver == "daqp" else "daqp"
+        flown = dataclasses.replace(flown, controller=config)
+        run, base = run_flown(flown, steps, every, other)
+    report = report_of(args.preset, mpc_s.solver, run, base)
     if args.json:
         print(json.dumps(report))
     else:
-        print(
-            f"MPC step, Np = {config.mpc.prediction_horizon}, Nc = {config.mpc.control_horizon}"
-            f", {len(us)} closed-loop steps of the rectangle (paper preset)"
-        )
-        print(
-            f"  asr_autopilot IncrementalMpc: median {report['median_us']:8.0f} us,"
-            f" p99 {report['p99_us']:8.0f} us"
-        )
-        print(
-            f"  the same on the {len(base_us)} steps the baseline ran:"
-            f" median {report['median_same_steps_us']:8.0f} us"
-        )
-        print(
-            f"  textbook port (loops, setup every step): median "
-            f"{report['baseline_median_us']:8.0f} us on those steps"
-        )
-        print(f"  ratio (baseline / ours, medians on the same steps): {report['ratio']:.1f}x")
-        print(f"  largest difference of the two commands: {worst:.2e} N")
+        _print(report, config)
+    worst = base.max_difference_n
     if worst > args.agree:
         print(f"the controllers disagree by {worst:.3g} > {args.agree} N", file=sys.stderr)
         return 1
     return 0
+
+
+def _print(report: dict[str, Any], config: ControllerConfig) -> None:
+    s = config.mpc
+    parts = report["parts_median_us"]
+    print(
+        f"MPC step, {report['preset']} preset, {report['solver']}: Np = {s.prediction_horizon},"
+        f" Nc = {s.control_horizon}, linearisation {s.linearisation},"
+        f" {report['steps']} closed-loop steps"
+    )
+    print(
+        f"  step + prepare: median {report['median_us']:8.0f} us, p99 {report['p99_us']:8.0f} us"
+        f"  (step alone: median {report['step_median_us']:.0f} us)"
+    )
+    print(
+        "  parts (medians, us): "
+        + ", ".join(f"{k.removesuffix('_us')} {v:.0f}" for k, v in parts.items())
+    )
+    print(
+        f"  fallbacks {report['fallbacks']}, max_iter hits {report['max_iter_hits']},"
+        f" clips {report['clip_count']}"
+    )
+    print(
+        f"  {report['baseline']}: median {report['baseline_median_us']:.0f} us against ours"
+        f" {report['median_same_steps_us']:.0f} us on the same steps:"
+        f" ratio {report['ratio']:.1f}x ({report['baseline_failures']} baseline failures)"
+    )
+    print(f"  largest difference of the two commands: {report['max_command_difference']:.2e} N")
 
 
 if __name__ == "__main__":

@@ -129,11 +129,50 @@ def rk4(
     params: ModelParams, sway: SwayModel | None, x: FloatArray, tau: FloatArray, dt_s: float
 ) -> FloatArray:
     """One classic RK4 step of ``dt_s`` from every row of x (N, n), tau (N, 2) held."""
-    k1 = derivatives(params, sway, x, tau)
-    k2 = derivatives(params, sway, x + 0.5 * dt_s * k1, tau)
-    k3 = derivatives(params, sway, x + 0.5 * dt_s * k2, tau)
-    k4 = derivatives(params, sway, x + dt_s * k3, tau)
-    out: FloatArray = x + (dt_s / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+    out: FloatArray = _rk4_columns(params, sway, np.ascontiguousarray(x.T), tau, dt_s).T
+    return out
+
+
+def _rk4_columns(
+    p: ModelParams, sway: SwayModel | None, z: FloatArray, tau: FloatArray, dt_s: float
+) -> FloatArray:
+    """RK4 on the state as rows (n, N), each a contiguous array over the points.
+
+    The position does not enter f, so the stages carry theta, u, r (and v) only and the
+    position takes the weighted sum of its four slopes: the arithmetic of
+    :func:`derivatives`, stage by stage, in far fewer array operations.
+    """
+    inv_mu, inv_mr = 1.0 / p.mass_surge_kg, 1.0 / p.inertia_yaw_kg_m2
+    f_u, f_r = tau[:, 0] * inv_mu, tau[:, 1] * inv_mr
+    d11, x_u = p.damping_surge_lin_n_s_m * inv_mu, p.damping_surge_quad_n_s2_m2 * inv_mu
+    d22, n_r = p.damping_yaw_lin_n_m_s * inv_mr, p.damping_yaw_quad_n_m_s2 * inv_mr
+    start = [z[2], z[3], z[4]] + ([z[SWAY]] if sway is not None else [])
+    stage_state = start
+    total = [np.zeros_like(z[3]) for _ in range(len(start) + 2)]  # x, y, theta, u, r(, v)
+    # (weight of the stage's slope, offset of the next stage; the last has none)
+    for w, nxt in ((1.0, 0.5 * dt_s), (2.0, 0.5 * dt_s), (2.0, dt_s), (1.0, 0.0)):
+        theta, u, r = stage_state[0], stage_state[1], stage_state[2]
+        c, s = np.cos(theta), np.sin(theta)
+        k_u = f_u - (d11 + x_u * np.abs(u)) * u
+        k_r = f_r - (d22 + n_r * np.abs(r)) * r
+        if sway is None:
+            slopes = [u * c, u * s, r, k_u, k_r]
+        else:
+            v = stage_state[3]
+            k_u += sway.surge_coupling * v * r
+            k_v = (
+                -sway.coupling * u * r
+                - (sway.damping_per_s + sway.quad_damping_per_m * np.abs(v)) * v
+            )
+            slopes = [u * c - v * s, u * s + v * c, r, k_u, k_r, k_v]
+        for i, k in enumerate(slopes):
+            total[i] += w * k
+        if nxt:
+            stage_state = [x0 + nxt * k for x0, k in zip(start, slopes[2:], strict=True)]
+    out = np.empty_like(z)
+    sixth = dt_s / 6.0
+    for i, weighted in enumerate(total):
+        out[i] = z[i] + sixth * weighted
     return out
 
 
@@ -153,6 +192,37 @@ def expm_batch(m: FloatArray) -> FloatArray:
     return result
 
 
+def hold_integral_batch(a_t: FloatArray, dt_s: float) -> FloatArray:
+    """Psi = int_0^T exp(A s) ds for every matrix of a batch, given A T (N, n, n).
+
+    With it the zero-order hold of ``x' = A x + B tau`` is A_d = I + Psi A and
+    B_d = Psi B (``exp([[A, B], [0, 0]] T)`` without its input rows, which are all zero:
+    the series runs on n x n matrices, not (n+2) x (n+2), and B's two entries need no
+    product at all). Horner form of T sum_k (A T)^k / (k+1)!, scaled and squared
+    (Psi(2T) = (I + exp(A T)) Psi(T)) when the norm is large.
+    """
+    n = a_t.shape[1]
+    norm = float(np.abs(a_t).sum(axis=2).max()) if a_t.size else 0.0
+    squarings = max(0, math.ceil(math.log2(norm / _TAYLOR_NORM))) if norm > _TAYLOR_NORM else 0
+    scaled = a_t / (2.0**squarings) if squarings else a_t
+    eye = np.eye(n)
+    # I + M/2 (I + M/3 (... (I + M/(K+1)))): the same order as expm_batch's series
+    out = eye + scaled / (_TAYLOR_ORDER + 1)
+    for i in range(_TAYLOR_ORDER, 1, -1):
+        out = scaled @ out
+        out /= i
+        out += eye
+    h = dt_s / (2.0**squarings)
+    out *= h
+    for _ in range(squarings):
+        exp_at = eye + (scaled @ out) / h  # exp(M) = I + M Psi / T at the current scale
+        out = out + exp_at @ out
+        h *= 2.0
+        scaled = scaled * 2.0
+    result: FloatArray = out
+    return result
+
+
 def linearise_along(
     params: ModelParams,
     sway: SwayModel | None,
@@ -164,14 +234,14 @@ def linearise_along(
 
     ``states`` (N, n) and ``taus`` (N, 2) are the points; n is :func:`state_size`.
     """
-    n_pts, n = states.shape
     A_c, B_c = jacobians(params, sway, states)
-    aug = np.zeros((n_pts, n + N_INPUT, n + N_INPUT))
-    aug[:, :n, :n] = A_c * dt_s
-    aug[:, :n, n:] = B_c * dt_s
-    e = expm_batch(aug)
-    A_d = e[:, :n, :n]
-    B_d = e[:, :n, n:]
+    psi = hold_integral_batch(A_c * dt_s, dt_s)
+    A_d = psi @ A_c
+    A_d += np.eye(states.shape[1])
+    # B_c has one entry per input: 1/M_u on u, 1/M_r on r (eq. 7).
+    B_d = np.empty((states.shape[0], states.shape[1], N_INPUT))
+    B_d[:, :, 0] = psi[:, :, 3] * B_c[3, 0]
+    B_d[:, :, 1] = psi[:, :, 4] * B_c[4, 1]
     x_next = rk4(params, sway, states, taus, dt_s)
-    c_d = x_next - np.einsum("nij,nj->ni", A_d, states) - np.einsum("nij,nj->ni", B_d, taus)
+    c_d = x_next - (A_d @ states[:, :, None])[:, :, 0] - (B_d @ taus[:, :, None])[:, :, 0]
     return A_d, B_d, c_d

@@ -45,6 +45,7 @@ from __future__ import annotations
 
 import enum
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -318,6 +319,20 @@ class MpcCounters:
         return dict(self.__dict__)
 
 
+@dataclass(frozen=True)
+class StepParts:
+    """Where one solved step's time went, by the clock its caller gave the MPC (s)."""
+
+    prediction_s: float = 0.0
+    """Linearisation and eq. 10's prediction (what :meth:`IncrementalMpc.prepare` left)."""
+    qp_build_s: float = 0.0
+    """P, q, the constraint rows and bounds of eqs. 11-13."""
+    solve_s: float = 0.0
+    """The backend's call, its data transfer included."""
+    rest_s: float = 0.0
+    """The plan, the warm start, the result."""
+
+
 #: A command the guard moves by more than this (N, N m) counts as clipped: the QP's
 #: solution broke a U or dU bound by more than any solver tolerance could.
 CLIP_TOLERANCE = 1e-6
@@ -354,10 +369,15 @@ class IncrementalMpc:
         settings: MpcSettings,
         adaptive: AdaptiveSettings | None = None,
         sway: SwayModel | None = None,
+        clock: Callable[[], float] | None = None,
     ) -> None:
         self.model = model
         self.settings = settings
         self.sway = sway
+        # The caller's clock, for a benchmark's breakdown of a step (this package reads
+        # none): with one, each solved step leaves its parts in ``last_parts_s``.
+        self._clock = clock
+        self.last_parts_s = StepParts()
         self.nx = state_size(sway)
         self.n_aug = self.nx + N_INPUT
         self._per_step = settings.linearisation == "plan" or sway is not None
@@ -407,6 +427,16 @@ class IncrementalMpc:
         self._move_mask = (np.arange(self.nc)[None, :] <= np.arange(self.np_)[:, None]).astype(
             np.float64
         )
+        # The augmented one-step matrices of the per-step prediction and the buffers of
+        # its recursion (see _models_along).
+        na = nx + N_INPUT + 1
+        self._scan_buffer = np.zeros((self.np_, na, na))
+        self._scan_buffer[:, nx:, nx:] = np.eye(N_INPUT + 1)
+        self._along_out = np.zeros((self.np_, na, na + self.n_du))
+        self._along_run = np.zeros((na, na + self.n_du))
+        self._along_start = np.zeros((na, na + self.n_du))
+        self._along_start[:, :na] = np.eye(na)
+        self._eye_input = np.eye(N_INPUT)
         self._build_qp_structure()
         self._backend = self._make_backend()
         self.counters = MpcCounters()
@@ -572,30 +602,44 @@ class IncrementalMpc:
         """Eq. 10 with a model per step, x(j+1) = A_j x(j) + B_j tau(j) + c_j, linearised
         at ``points``/``taus``, as x(k+1..k+Np) = Phi x(k) + d + Theta dU.
 
-        tau(k+j) = tau(k-1) + sum_{m <= min(j, Nc-1)} dtau(k+m): the drift d runs the
-        models with tau(k-1) held, and the sensitivity to the moves follows
-        S(j+1) = A_j S(j) + B_j [1 for moves m <= j].
+        In the augmented state xi(j) = [x(k+j); tau(k+j-1); 1] of eq. 10 each step is one
+        matrix, xi(j+1) = A~_j (xi(j) + E dtau(k+j)) with E the input rows. Over the
+        first Nc steps, where the moves enter, one recursion carries [C | S]: the product
+        C = A~_j .. A~_0 and the sensitivity S to every move. After them no move enters,
+        so every later step is K_j [C | S] with K_j = A~_j .. A~_Nc, and those products
+        come from a prefix scan: log2(Np - Nc) batched products, not Np - Nc sequential
+        ones.
         """
-        nx, np_, n_du = self.nx, self.np_, self.n_du
+        nx, np_, n_du, nc = self.nx, self.np_, self.n_du, self.nc
         A, B, c = linearise_along(self.model, self.sway, points, taus, self.settings.dt_s)
-        # One recursion carries [S(j) | Phi(j) | d(j)]: one product and one addition of
-        # what enters at step j a step.
-        width = n_du + nx + 1
-        enters = np.zeros((np_, nx, width))
-        moves = enters[:, :, :n_du].reshape(np_, nx, self.nc, N_INPUT)
-        moves += B[:, :, None, :] * self._move_mask[:, None, :, None]
-        enters[:, :, width - 1] = np.einsum("jab,b->ja", B, tau_prev) + c
-        out = np.empty((np_, nx, width))
-        run = np.zeros((nx, width))
-        run[:, n_du : n_du + nx] = np.eye(nx)
-        for j in range(np_):
-            np.matmul(A[j], run, out=out[j])
-            out[j] += enters[j]
+        na = nx + N_INPUT + 1
+        steps = self._scan_buffer  # A~_j; the input and constant rows stay [0 I 0; 0 0 1]
+        steps[:, :nx, :nx] = A
+        steps[:, :nx, nx : nx + N_INPUT] = B
+        steps[:, :nx, na - 1] = c
+        out = self._along_out
+        run = self._along_run
+        run[:] = self._along_start
+        for j in range(nc):
+            # Move j enters before step j: xi(j) + E dtau(k+j). (This writes into the
+            # input rows of out[j - 1], which nothing reads: only their state rows are
+            # kept, and the tail starts from out[Nc - 1], written after the last move.)
+            run[nx : nx + N_INPUT, na + N_INPUT * j : na + N_INPUT * (j + 1)] += self._eye_input
+            np.matmul(steps[j], run, out=out[j])
             run = out[j]
+        if np_ > nc:
+            tail = steps[nc:]
+            shift = 1
+            while shift < np_ - nc:
+                tail[shift:] = tail[shift:] @ tail[:-shift]
+                shift *= 2
+            np.matmul(tail, out[nc - 1], out=out[nc:])
+        theta = out[:, :nx, na:].copy()
+        drift = out[:, :nx, nx : nx + N_INPUT] @ tau_prev + out[:, :nx, na - 1]
         return _Along(
-            theta=out[:, :, :n_du].reshape(np_ * nx, n_du),
-            phi=out[:, :, n_du : n_du + nx],
-            drift=out[:, :, width - 1],
+            theta=theta.reshape(np_ * nx, n_du),
+            phi=out[:, :nx, :nx].copy(),
+            drift=drift,
             heading_rad=float(points[0, StateIndex.HEADING]),
             tau_prev=tau_prev.copy(),
         )
@@ -670,7 +714,10 @@ class IncrementalMpc:
         x0[StateIndex.HEADING] = ref_heading + wrap_pi(
             float(state[StateIndex.HEADING]) - ref_heading
         )
+        clock = self._clock
+        t_start = clock() if clock is not None else 0.0
         x_free, theta_full = self.prediction(x0, tau0, current)
+        t_predicted = clock() if clock is not None else 0.0
         n_du = self.n_du
         theta3 = theta_full.reshape(self.np_, self.nx, n_du)
         if self.ny == self.nx:
@@ -705,7 +752,9 @@ class IncrementalMpc:
         np.subtract(self._speed_max_bar, speed_free, out=gu[self._row_speed_hi])
         np.subtract(self._speed_min_bar, speed_free, out=gl[self._row_speed_lo])
 
+        t_built = clock() if clock is not None else 0.0
         sol = self._backend.solve(P, self._q_lin, G, self._lb, self._ub, gl, gu, self._z_warm)
+        t_solved = clock() if clock is not None else 0.0
         self.counters.steps += 1
         if sol.outcome is not QpOutcome.SOLVED:
             self._count_failure(sol.outcome)
@@ -742,6 +791,13 @@ class IncrementalMpc:
         warm[n_du - N_INPUT : n_du] = 0.0
         warm[n_du:] = slacks
         self.tau_prev = tau
+        if clock is not None:
+            self.last_parts_s = StepParts(
+                prediction_s=t_predicted - t_start,
+                qp_build_s=t_built - t_predicted,
+                solve_s=t_solved - t_built,
+                rest_s=clock() - t_solved,
+            )
         return MpcResult(
             tau=tau,
             status=SolveStatus.SOLVED,
