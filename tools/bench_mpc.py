@@ -1,23 +1,31 @@
 #!/usr/bin/env python3
-"""Benchmark one full MPC step against a straightforward port of the textbook method.
+"""Benchmark the MPC's step on the paper preset or on what the robot flies.
 
-Both controllers solve the same QP (eqs. 10-13, same linearisation, same tolerances)
-at the same states, from a closed-loop run of the paper preset on the rectangle: on
-every n-th step the baseline solves the problem the fast controller just solved, right
-after it, and the ratio compares the two medians over exactly those steps.
+``--preset paper`` (default): a closed-loop run of the paper preset on the rectangle
+(1500 steps). On every n-th step a straightforward port of the textbook method solves
+the problem the controller just solved, right after it, and the ratio compares the two
+medians over exactly those steps. The port builds Psi, Theta, H and the constraint
+matrix with Python loops (speed rows at every step, every bound a general row) and sets
+its solver up anew every step (the same backend and settings as the controller's); the
+controller sets the QP up once and updates it in place, warm-started. The port uses the
+library's closed-form discretisation, so only the QP construction and set-up differ.
 
-The baseline builds Psi, Theta, H and the constraint matrix with Python loops and sets
-OSQP up anew every step, as a direct transcription of the textbook method does;
-asr_autopilot's controller sets the QP up once and updates it in place, warm-started.
-The baseline uses the library's closed-form discretisation, so only the QP
-construction and set-up differ (a full textbook port would call scipy's expm as well).
+``--preset flown``: autopilot.toml's [mpc] over asr.toml (Np = 50, plan linearisation,
+the sway model) on line-y3 and the rectangle, 1200 steps each, the plant the MPC's own
+model with sway. The baseline there is a shadow controller on the other backend,
+stepping on the same states (its commands unused); its command may differ from ours
+once either has fallen back, since each then linearises along its own plan.
 
-    python tools/bench_mpc.py [--steps N] [--baseline-steps M] [--eps E] [--json]
+    python tools/bench_mpc.py [--preset paper|flown] [--solver daqp|osqp] [--steps N]
+                              [--baseline-steps M] [--eps E] [--agree N] [--json]
 
-prints median and p99 of the step in microseconds, the baseline's median and their
-ratio; ``--json`` prints {"median_us", "p99_us", "median_same_steps_us",
-"baseline_median_us", "ratio", "max_command_difference"} instead. Exit status 1 if
-the two controllers' commands disagree by more than the solvers' tolerance.
+Times are of step() + prepare() (the computing of one control period), medians and
+p99 in microseconds, with the medians of its parts (prepare, prediction, QP build,
+solve, rest) from a clock the bench hands the MPC. ``--json`` prints one object: preset,
+solver, steps, median_us, p99_us, step_median_us, step_p99_us, parts_median_us,
+fallbacks, max_iter_hits, clip_count, counters, failure_statuses, baseline, median_same_steps_us,
+baseline_median_us, ratio, baseline_failures, max_command_difference. Exit status 1
+if, on the paper preset, the two commands disagree by more than ``--agree`` N.
 """
 
 from __future__ import annotations
@@ -33,8 +41,6 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-import osqp
-import scipy.sparse as sp
 
 from asr_autopilot.control.linearise import rk4
 from asr_autopilot.control.model import ModelParams, discretise, rk4_step
@@ -45,6 +51,7 @@ from asr_autopilot.control.mpc import (
     SolveStatus,
     StepParts,
 )
+from asr_autopilot.control.qp import INF, DaqpBackend, OsqpBackend, QpBackend, QpOutcome
 from asr_autopilot.guidance.scenarios import Scenario, make_scenario
 from asr_autopilot.settings.autopilot import AutopilotConfig, load_autopilot
 from asr_autopilot.settings.config import (
@@ -63,7 +70,7 @@ AGREEMENT_N = 5e-3
 
 
 class TextbookMpc:
-    """The incremental MPC transcribed loop by loop, OSQP set up anew each step."""
+    """The incremental MPC transcribed loop by loop, its solver set up anew each step."""
 
     def __init__(self, model: ModelParams, s: MpcSettings) -> None:
         self.model = model
@@ -72,7 +79,7 @@ class TextbookMpc:
     def step(
         self, state: FloatArray, reference: FloatArray, tau_prev: FloatArray
     ) -> FloatArray | None:
-        """The command, or None when OSQP does not solve (counted by the caller)."""
+        """The command, or None when the solver does not solve (counted by the caller)."""
         s = self.s
         nx, nu, np_, nc = 5, 2, s.prediction_horizon, s.control_horizon
         x0 = state.copy()
@@ -159,37 +166,35 @@ class TextbookMpc:
                 r[: nc * nu] = Theta[i * nx + idx]
                 r[over] = -1.0
                 rows.append(r)
-                lo.append(-osqp.constant("OSQP_INFTY"))
+                lo.append(-INF)
                 hi.append(vmax - free[i * nx + idx])
                 r = np.zeros(nv)
                 r[: nc * nu] = Theta[i * nx + idx]
                 r[under] = 1.0
                 rows.append(r)
                 lo.append(vmin - free[i * nx + idx])
-                hi.append(osqp.constant("OSQP_INFTY"))
+                hi.append(INF)
         for k in range(4):
             r = np.zeros(nv)
             r[nc * nu + k] = 1.0
             rows.append(r)
             lo.append(0.0)
-            hi.append(osqp.constant("OSQP_INFTY"))
-        solver = osqp.OSQP()
-        solver.setup(
-            sp.csc_matrix(np.triu(P)),
-            q,
-            sp.csc_matrix(np.array(rows)),
-            np.array(lo),
-            np.array(hi),
-            verbose=False,
-            eps_abs=s.eps_abs,
-            eps_rel=s.eps_rel,
-            max_iter=s.max_iter,
-            polishing=False,
-        )
-        res = solver.solve(raise_error=False)
-        if res.info.status_val != osqp.SolverStatus.OSQP_SOLVED:
+            hi.append(INF)
+        # The same solver as the controller's, with its settings, but set up anew on
+        # this step's matrices (every row general, every variable bound absent).
+        G = np.array(rows)
+        free_z = np.full(nv, INF)
+        backend: QpBackend
+        if s.solver == "daqp":
+            backend = DaqpBackend(nv, len(rows), s.max_iter)
+        else:
+            scale = np.ones(nv)
+            scale[nc * nu :] = min(1.0, 1.0 / math.sqrt(max(s.slack_linear_weight, 1.0)))
+            backend = OsqpBackend(P, G, s.eps_abs, s.eps_rel, s.max_iter, False, scale)
+        res = backend.solve(P, q, G, -free_z, free_z, np.array(lo), np.array(hi), np.zeros(nv))
+        if res.outcome is not QpOutcome.SOLVED:
             return None
-        tau: FloatArray = tau_prev + np.asarray(res.x[:nu])
+        tau: FloatArray = tau_prev + res.z[:nu]
         return tau
 
 
@@ -203,10 +208,13 @@ class Run:
     prepare_s: list[float] = field(default_factory=list)
     parts: list[StepParts] = field(default_factory=list)
     counters: dict[str, int] = field(default_factory=dict)
+    failure_statuses: dict[str, int] = field(default_factory=dict)
 
     def add_counters(self, counters: MpcCounters) -> None:
         for key, value in counters.as_dict().items():
             self.counters[key] = self.counters.get(key, 0) + value
+        for status, count in counters.failure_statuses.items():
+            self.failure_statuses[status] = self.failure_statuses.get(status, 0) + count
 
 
 @dataclass
@@ -236,7 +244,7 @@ def run_paper(config: ControllerConfig, steps: int, every: int) -> tuple[Run, Ba
     model, s = config.vehicle.model, config.mpc
     mpc = IncrementalMpc(model, s, config.adaptive, clock=time.perf_counter)
     textbook = TextbookMpc(model, s)
-    run, base = Run(), Baseline(name="textbook port (loops, OSQP set up every step)")
+    run, base = Run(), Baseline(name=f"textbook port (loops, {s.solver} set up every step)")
     x = np.asarray(scenario.initial_state, dtype=np.float64)
     for k in range(steps):
         ref = scenario.trajectory.window(k * s.dt_s, s.dt_s, s.prediction_horizon)
@@ -341,6 +349,7 @@ def report_of(preset: str, solver: str, run: Run, base: Baseline) -> dict[str, A
         "max_iter_hits": run.counters.get("max_iter_hits", 0),
         "clip_count": run.counters.get("clip_count", 0),
         "counters": run.counters,
+        "failure_statuses": run.failure_statuses,
         "baseline": base.name,
         "median_same_steps_us": same,
         "baseline_median_us": theirs,
@@ -408,7 +417,9 @@ def main(argv: list[str] | None = None) -> int:
     else:
         _print(report, config)
     worst = base.max_difference_n
-    if worst > args.agree:
+    # Only the textbook port solves exactly our QP; the flown shadow linearises along its
+    # own plan.
+    if args.preset == "paper" and worst > args.agree:
         print(f"the controllers disagree by {worst:.3g} > {args.agree} N", file=sys.stderr)
         return 1
     return 0

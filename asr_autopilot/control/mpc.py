@@ -1,23 +1,39 @@
-"""Incremental, constrained MPC on OSQP (paper eqs. 10-13).
+"""Incremental, constrained MPC (paper eqs. 10-13) as one dense QP, solved by DAQP or OSQP.
 
-Augmented state ``xi(k) = [x(k); tau(k-1)]`` (eq. 10); the decision variable is the
-sequence of wrench increments ``dU = [dtau(k) .. dtau(k+Nc-1)]`` plus one slack
-``eps``. The cost of eq. 11::
+Augmented state ``xi(k) = [x(k); tau(k-1)]`` (eq. 10). The decision variable is
+``z = [dU; eps]``: the wrench increments ``dU = [dtau(k) .. dtau(k+Nc-1)]`` and four
+slacks ``eps = [eps_u+, eps_u-, eps_r+, eps_r-]`` (:class:`Slack`), one per soft
+quantity. The cost of eq. 11, with each slack's exact L1 penalty beside its square::
 
-    J = sum_{i=1..Np} |eta(k+i) - eta_ref(k+i)|_Q^2 + sum_{i=0..Nc-1} |dtau(k+i)|_R^2 + rho eps^2
+    J = sum_{i=1..Np} |eta(k+i) - eta_ref(k+i)|_Q^2 + sum_{i=0..Nc-1} |dtau(k+i)|_R^2
+        + sum_s (rho_1 eps_s + rho_2 eps_s^2)
 
 is written, with the prediction ``Y = Psi xi + Theta dU + (free drift)`` (eq. 10) and the
-free-response error ``E = Y_free - Y_ref``, as ``dU' H dU + 2 E' Qbar Theta dU + rho eps^2``
-with ``H = Theta' Qbar Theta + Rbar`` (eqs. 12-13). OSQP minimises ``1/2 z'Pz + q'z``, so
-``P = 2 blkdiag(H, rho)`` and ``q = [2 Theta' Qbar E; 0]``: both halves doubled, not one.
+free-response error ``E = Y_free - Y_ref``, as ``dU' H dU + 2 E' Qbar Theta dU + ...``
+with ``H = Theta' Qbar Theta + Rbar`` (eqs. 12-13). Both solvers minimise
+``1/2 z'Pz + q'z``, so ``P = blkdiag(2 H, 2 rho_2 I)`` and
+``q = [2 Theta' Qbar E; rho_1 1]``: the quadratic halves doubled, not one.
 
-Constraints (eq. 11 and Problem 1):
+Constraints (eq. 11 and Problem 1): simple bounds ``dtau_min <= dtau(k+i) <= dtau_max``
+and ``eps >= 0``; general rows (dense, every entry kept)
 
-* ``dtau_min <= dtau(k+i) <= dtau_max`` (hard),
-* ``tau_min <= tau(k-1) + sum_{j<=i} dtau(k+j) <= tau_max`` (hard),
-* ``u_min - eps <= u(k+i) <= u_max + eps`` and ``|r(k+i)| <= r_max + eps`` over the whole
-  prediction horizon (soft: the slack, weighted by rho, is what lets them give),
-* ``eps >= 0``.
+* U (hard, Nc*2 rows): ``tau_min <= tau(k-1) + sum_{j<=i} dtau(k+j) <= tau_max``,
+* upper speed rows: ``u(k+i) - eps_u+ <= u_max`` and ``r(k+i) - eps_r+ <= r_max``,
+* lower speed rows: ``u(k+i) + eps_u- >= u_min`` and ``r(k+i) + eps_r- >= -r_max``,
+
+each speed row softened by its own slack only, so a violation the robot cannot avoid
+(a surge it cannot brake in time) loosens no other limit. With rho_1 above the limit's
+multiplier the penalty is exact: a limit that can hold, holds, with its slack exactly
+zero. With one model over the horizon (state linearisation, no sway) the speed rows
+sit at steps 1..Nc and Np (see ``_build_qp_structure`` for why that bounds every step);
+with a model per step (plan linearisation) or sway, at every step.
+
+The default backend, DAQP (:mod:`asr_autopilot.control.qp`), is a dual active-set
+method: the optimum of the active set it ends on is exact to round-off, warm-started
+from the last step's. OSQP (``solver = "osqp"``) remains selectable, to eps_abs/eps_rel.
+A failed solve falls back to the last plan's next move, then to a ramp to zero, and is
+counted (:class:`MpcCounters`); the command is then clipped to U and dU as a guard
+that the QP's own rows make idle (counted in ``clip_count`` when it acts).
 
 Linearisation (``linearisation = "state"``, the paper's): about the current state and
 the previous input, once per step, with the affine term of
@@ -313,10 +329,13 @@ class MpcCounters:
     non_finite_inputs: int = 0
     clip_count: int = 0
     """Commands the guard after the solve had to move into U and dU."""
+    failure_statuses: dict[str, int] = field(default_factory=dict)
+    """Failed solves by the solver's own status text (e.g. DAQP's "iteration_limit",
+    OSQP's "maximum iterations reached")."""
 
     def as_dict(self) -> dict[str, int]:
-        """The counters by name (for JSON)."""
-        return dict(self.__dict__)
+        """The counts by name (for JSON; :attr:`failure_statuses` apart)."""
+        return {k: v for k, v in self.__dict__.items() if isinstance(v, int)}
 
 
 @dataclass(frozen=True)
@@ -357,10 +376,10 @@ class _Along:
 class IncrementalMpc:
     """The MPC of eqs. 10-13, set up once and updated every step.
 
-    ``step`` relinearises, refreshes the QP data in place (the sparsity pattern is
-    fixed at construction), warm-starts from the shifted previous plan, solves and
-    checks the status. It never raises on a solver failure: it falls back to the
-    previous plan, then to a ramp to zero, and reports which.
+    ``step`` relinearises, refreshes the QP data in place (dimensions fixed at
+    construction), warm-starts the solver, solves and checks the status. It never
+    raises on a solver failure: it falls back to the previous plan, then to a ramp to
+    zero, reports which and counts it in :attr:`counters`.
     """
 
     def __init__(
@@ -757,7 +776,7 @@ class IncrementalMpc:
         t_solved = clock() if clock is not None else 0.0
         self.counters.steps += 1
         if sol.outcome is not QpOutcome.SOLVED:
-            self._count_failure(sol.outcome)
+            self._count_failure(sol.outcome, sol.status)
             return self._fallback(tau0, sol.status, sol.solve_time_s, sol.iterations)
         self.counters.solved += 1
 
@@ -845,8 +864,9 @@ class IncrementalMpc:
         """Change the solver's iteration limit now (tests use it to force failures)."""
         self._backend.set_iteration_limit(iterations)
 
-    def _count_failure(self, outcome: QpOutcome) -> None:
+    def _count_failure(self, outcome: QpOutcome, status: str) -> None:
         c = self.counters
+        c.failure_statuses[status] = c.failure_statuses.get(status, 0) + 1
         if outcome is QpOutcome.MAX_ITER:
             c.max_iter_hits += 1
         elif outcome is QpOutcome.INACCURATE:

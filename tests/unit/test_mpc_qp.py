@@ -345,6 +345,7 @@ def test_a_failed_solve_is_counted_by_kind_and_falls_back() -> None:
     assert result.osqp_status == "iteration_limit"
     c = mpc.counters
     assert (c.steps, c.solved, c.fallbacks, c.max_iter_hits, c.fallback_plan) == (2, 1, 1, 1, 1)
+    assert c.failure_statuses == {"iteration_limit": 1}
     mpc.step(np.array([np.nan, 0, 0, 0, 0]), ref)
     assert (mpc.counters.fallbacks, mpc.counters.non_finite_inputs) == (2, 1)
     assert mpc.counters.as_dict()["fallbacks"] == 2
