@@ -138,41 +138,45 @@ def _rk4_columns(
 ) -> FloatArray:
     """RK4 on the state as rows (n, N), each a contiguous array over the points.
 
-    The position does not enter f, so the stages carry theta, u, r (and v) only and the
-    position takes the weighted sum of its four slopes: the arithmetic of
-    :func:`derivatives`, stage by stage, in far fewer array operations.
+    The position does not enter f, so the stages carry theta, u, r (and v) only, and
+    each stage's slopes are written into the rows of one array: the arithmetic of
+    :func:`derivatives`, stage by stage, in about a third of its array operations.
     """
+    n, n_pts = z.shape
     inv_mu, inv_mr = 1.0 / p.mass_surge_kg, 1.0 / p.inertia_yaw_kg_m2
     f_u, f_r = tau[:, 0] * inv_mu, tau[:, 1] * inv_mr
     d11, x_u = p.damping_surge_lin_n_s_m * inv_mu, p.damping_surge_quad_n_s2_m2 * inv_mu
     d22, n_r = p.damping_yaw_lin_n_m_s * inv_mr, p.damping_yaw_quad_n_m_s2 * inv_mr
-    start = [z[2], z[3], z[4]] + ([z[SWAY]] if sway is not None else [])
-    stage_state = start
-    total = [np.zeros_like(z[3]) for _ in range(len(start) + 2)]  # x, y, theta, u, r(, v)
+    start = z[2:]  # theta, u, r (, v)
+    stage = start
+    k = np.empty((n, n_pts))
+    total = np.zeros((n, n_pts))
     # (weight of the stage's slope, offset of the next stage; the last has none)
     for w, nxt in ((1.0, 0.5 * dt_s), (2.0, 0.5 * dt_s), (2.0, dt_s), (1.0, 0.0)):
-        theta, u, r = stage_state[0], stage_state[1], stage_state[2]
+        theta, u, r = stage[0], stage[1], stage[2]
         c, s = np.cos(theta), np.sin(theta)
-        k_u = f_u - (d11 + x_u * np.abs(u)) * u
-        k_r = f_r - (d22 + n_r * np.abs(r)) * r
-        if sway is None:
-            slopes = [u * c, u * s, r, k_u, k_r]
-        else:
-            v = stage_state[3]
-            k_u += sway.surge_coupling * v * r
-            k_v = (
-                -sway.coupling * u * r
-                - (sway.damping_per_s + sway.quad_damping_per_m * np.abs(v)) * v
+        np.multiply(u, c, out=k[0])
+        np.multiply(u, s, out=k[1])
+        k[2] = r
+        np.subtract(f_u, (d11 + x_u * np.abs(u)) * u, out=k[3])
+        np.subtract(f_r, (d22 + n_r * np.abs(r)) * r, out=k[4])
+        if sway is not None:
+            v = stage[3]
+            k[0] -= v * s
+            k[1] += v * c
+            k[3] += sway.surge_coupling * (v * r)
+            np.subtract(
+                (-sway.coupling * u) * r,
+                (sway.damping_per_s + sway.quad_damping_per_m * np.abs(v)) * v,
+                out=k[SWAY],
             )
-            slopes = [u * c - v * s, u * s + v * c, r, k_u, k_r, k_v]
-        for i, k in enumerate(slopes):
-            total[i] += w * k
+        if w == 1.0:
+            total += k
+        else:
+            total += w * k
         if nxt:
-            stage_state = [x0 + nxt * k for x0, k in zip(start, slopes[2:], strict=True)]
-    out = np.empty_like(z)
-    sixth = dt_s / 6.0
-    for i, weighted in enumerate(total):
-        out[i] = z[i] + sixth * weighted
+            stage = start + nxt * k[2:]
+    out: FloatArray = z + (dt_s / 6.0) * total
     return out
 
 

@@ -104,3 +104,18 @@ def test_each_model_is_exact_at_its_operating_point() -> None:
     A, B, c = linearise_along(MODEL, SWAY, x, tau, 0.05)
     one_step = np.einsum("nij,nj->ni", A, x) + np.einsum("nij,nj->ni", B, tau) + c
     np.testing.assert_allclose(one_step, rk4(MODEL, SWAY, x, tau, 0.05), atol=1e-14)
+
+
+@pytest.mark.parametrize("sway", [None, SWAY])
+def test_rk4_is_the_classic_scheme_on_the_derivatives(sway: SwayModel | None) -> None:
+    # rk4 carries only theta, u, r (and v) through its stages: the same step as the
+    # textbook scheme written on derivatives()
+    rng = np.random.default_rng(6)
+    x, tau = _points(rng, 9, sway=sway is not None)
+    h = 0.05
+    k1 = derivatives(MODEL, sway, x, tau)
+    k2 = derivatives(MODEL, sway, x + 0.5 * h * k1, tau)
+    k3 = derivatives(MODEL, sway, x + 0.5 * h * k2, tau)
+    k4 = derivatives(MODEL, sway, x + h * k3, tau)
+    want = x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    np.testing.assert_allclose(rk4(MODEL, sway, x, tau, h), want, rtol=0.0, atol=1e-14)
