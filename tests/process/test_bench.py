@@ -66,3 +66,32 @@ def test_fast_and_textbook_controllers_agree_when_solved_tightly() -> None:
     )
     assert proc.returncode == 0, proc.stderr
     assert json.loads(proc.stdout)["max_command_difference"] < 1e-6
+
+
+def test_bench_reports_the_flown_preset_with_its_parts_and_counters() -> None:
+    proc = subprocess.run(
+        [
+            sys.executable,
+            str(ROOT / "tools" / "bench_mpc.py"),
+            "--json",
+            "--preset",
+            "flown",
+            "--steps",
+            "60",
+            "--baseline-steps",
+            "20",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+        cwd=ROOT,
+    )
+    assert proc.returncode == 0, proc.stderr
+    report = json.loads(proc.stdout)
+    assert (report["preset"], report["solver"], report["steps"]) == ("flown", "daqp", 120)
+    assert (report["fallbacks"], report["max_iter_hits"], report["clip_count"]) == (0, 0, 0)
+    parts = report["parts_median_us"]
+    assert set(parts) == {"prepare_us", "prediction_us", "qp_build_us", "solve_us", "rest_us"}
+    assert all(v > 0 for v in parts.values()), parts
+    assert report["counters"]["solved"] == 120
