@@ -1,23 +1,39 @@
-"""Incremental, constrained MPC on OSQP (paper eqs. 10-13).
+"""Incremental, constrained MPC (paper eqs. 10-13) as one dense QP, solved by DAQP or OSQP.
 
-Augmented state ``xi(k) = [x(k); tau(k-1)]`` (eq. 10); the decision variable is the
-sequence of wrench increments ``dU = [dtau(k) .. dtau(k+Nc-1)]`` plus one slack
-``eps``. The cost of eq. 11::
+Augmented state ``xi(k) = [x(k); tau(k-1)]`` (eq. 10). The decision variable is
+``z = [dU; eps]``: the wrench increments ``dU = [dtau(k) .. dtau(k+Nc-1)]`` and four
+slacks ``eps = [eps_u+, eps_u-, eps_r+, eps_r-]`` (:class:`Slack`), one per soft
+quantity. The cost of eq. 11, with each slack's exact L1 penalty beside its square::
 
-    J = sum_{i=1..Np} |eta(k+i) - eta_ref(k+i)|_Q^2 + sum_{i=0..Nc-1} |dtau(k+i)|_R^2 + rho eps^2
+    J = sum_{i=1..Np} |eta(k+i) - eta_ref(k+i)|_Q^2 + sum_{i=0..Nc-1} |dtau(k+i)|_R^2
+        + sum_s (rho_1 eps_s + rho_2 eps_s^2)
 
 is written, with the prediction ``Y = Psi xi + Theta dU + (free drift)`` (eq. 10) and the
-free-response error ``E = Y_free - Y_ref``, as ``dU' H dU + 2 E' Qbar Theta dU + rho eps^2``
-with ``H = Theta' Qbar Theta + Rbar`` (eqs. 12-13). OSQP minimises ``1/2 z'Pz + q'z``, so
-``P = 2 blkdiag(H, rho)`` and ``q = [2 Theta' Qbar E; 0]``: both halves doubled, not one.
+free-response error ``E = Y_free - Y_ref``, as ``dU' H dU + 2 E' Qbar Theta dU + ...``
+with ``H = Theta' Qbar Theta + Rbar`` (eqs. 12-13). Both solvers minimise
+``1/2 z'Pz + q'z``, so ``P = blkdiag(2 H, 2 rho_2 I)`` and
+``q = [2 Theta' Qbar E; rho_1 1]``: the quadratic halves doubled, not one.
 
-Constraints (eq. 11 and Problem 1):
+Constraints (eq. 11 and Problem 1): simple bounds ``dtau_min <= dtau(k+i) <= dtau_max``
+and ``eps >= 0``; general rows (dense, every entry kept)
 
-* ``dtau_min <= dtau(k+i) <= dtau_max`` (hard),
-* ``tau_min <= tau(k-1) + sum_{j<=i} dtau(k+j) <= tau_max`` (hard),
-* ``u_min - eps <= u(k+i) <= u_max + eps`` and ``|r(k+i)| <= r_max + eps`` over the whole
-  prediction horizon (soft: the slack, weighted by rho, is what lets them give),
-* ``eps >= 0``.
+* U (hard, Nc*2 rows): ``tau_min <= tau(k-1) + sum_{j<=i} dtau(k+j) <= tau_max``,
+* upper speed rows: ``u(k+i) - eps_u+ <= u_max`` and ``r(k+i) - eps_r+ <= r_max``,
+* lower speed rows: ``u(k+i) + eps_u- >= u_min`` and ``r(k+i) + eps_r- >= -r_max``,
+
+each speed row softened by its own slack only, so a violation the robot cannot avoid
+(a surge it cannot brake in time) loosens no other limit. With rho_1 above the limit's
+multiplier the penalty is exact: a limit that can hold, holds, with its slack exactly
+zero. With one model over the horizon (state linearisation, no sway) the speed rows
+sit at steps 1..Nc and Np (see ``_build_qp_structure`` for why that bounds every step);
+with a model per step (plan linearisation) or sway, at every step.
+
+The default backend, DAQP (:mod:`asr_autopilot.control.qp`), is a dual active-set
+method: the optimum of the active set it ends on is exact to round-off, warm-started
+from the last step's. OSQP (``solver = "osqp"``) remains selectable, to eps_abs/eps_rel.
+A failed solve falls back to the last plan's next move, then to a ramp to zero, and is
+counted (:class:`MpcCounters`); the command is then clipped to U and dU as a guard
+that the QP's own rows make idle (counted in ``clip_count`` when it acts).
 
 Linearisation (``linearisation = "state"``, the paper's): about the current state and
 the previous input, once per step, with the affine term of
@@ -45,16 +61,15 @@ from __future__ import annotations
 
 import enum
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
-import osqp
-import scipy.sparse as sp
 
 from asr_autopilot.angles import wrap_pi
 from asr_autopilot.control.adaptive import AdaptiveSettings, adaptive_weights
-from asr_autopilot.control.linearise import jacobian_pattern, linearise_along, state_size
+from asr_autopilot.control.linearise import linearise_along, state_size
 from asr_autopilot.control.model import (
     N_INPUT,
     N_STATE,
@@ -63,6 +78,7 @@ from asr_autopilot.control.model import (
     SwayModel,
     discretise,
 )
+from asr_autopilot.control.qp import INF, DaqpBackend, OsqpBackend, QpBackend, QpOutcome
 from asr_autopilot.errors import DimensionError, SettingError
 from asr_autopilot.settings.schema import param
 
@@ -70,10 +86,11 @@ FloatArray = npt.NDArray[np.float64]
 
 _SPEED_ROWS = (StateIndex.SURGE, StateIndex.YAW_RATE)
 _SPEED_ROWS_LIST = tuple(int(i) for i in _SPEED_ROWS)
-#: OSQP's infinity: bounds beyond it are treated as absent.
-_INF = 1e30
+_INF = INF
 #: A constraint whose dual is larger than this (in cost units per constraint unit) is active.
 _ACTIVE_DUAL = 1e-7
+#: A slack above this (m/s, rad/s) means its soft limit gave.
+_ACTIVE_SLACK = 1e-6
 
 
 class Output(str, enum.Enum):
@@ -122,10 +139,19 @@ class MpcSettings:
         hi=1e6,
         doc="R: weights on the increments of F_u and F_r",
     )
+    slack_linear_weight: float = param(
+        1e4,
+        unit="1/(m/s), 1/(rad/s)",
+        doc="rho_1: weight of each slack itself (the exact L1 penalty): above the largest "
+        "multiplier of a speed limit a limit gives only where it must",
+        lo=0.0,
+        hi=1e10,
+    )
     slack_weight: float = param(
         1e4,
-        unit="1/(unit^2)",
-        doc="rho: weight of the squared slack",
+        unit="1/(m/s)^2, 1/(rad/s)^2",
+        doc="rho_2 (rho): weight of each squared slack, the small quadratic term beside "
+        "slack_linear_weight",
         lo=0.0,
         lo_open=True,
         hi=1e10,
@@ -166,13 +192,25 @@ class MpcSettings:
         lo_open=True,
         hi=50.0,
     )
+    solver: str = param(
+        "daqp",
+        unit="-",
+        doc="QP solver: daqp = dual active set, exact (default); osqp = ADMM to eps_abs/eps_rel",
+        choices=("daqp", "osqp"),
+    )
     eps_abs: float = param(
         1e-6, unit="-", doc="OSQP absolute tolerance", lo=0.0, lo_open=True, hi=1e-1
     )
     eps_rel: float = param(
         1e-6, unit="-", doc="OSQP relative tolerance", lo=0.0, lo_open=True, hi=1e-1
     )
-    max_iter: int = param(4000, unit="iterations", doc="OSQP iteration limit", lo=10, hi=100000)
+    max_iter: int = param(
+        4000,
+        unit="iterations",
+        doc="iteration limit of a solve (OSQP: ADMM iterations; DAQP: active-set changes)",
+        lo=10,
+        hi=100000,
+    )
     polishing: bool = param(
         False,
         unit="-",
@@ -214,6 +252,22 @@ class SolveStatus(str, enum.Enum):
     """No plan left; the wrench ramps to zero within the increment limits."""
 
 
+class Slack(enum.IntEnum):
+    """The four slacks, one per soft quantity, after dU in the QP's variables."""
+
+    SURGE_UPPER = 0
+    SURGE_LOWER = 1
+    YAW_RATE_UPPER = 2
+    YAW_RATE_LOWER = 3
+
+
+N_SLACK = len(Slack)
+
+
+def _no_slacks() -> FloatArray:
+    return np.zeros(N_SLACK)
+
+
 @dataclass(frozen=True)
 class MpcResult:
     """One MPC step: the command and what went into it."""
@@ -222,10 +276,12 @@ class MpcResult:
     """Wrench to apply now, [F_u N, F_r N m]; always inside U and dU bounds."""
     status: SolveStatus
     osqp_status: str
+    """The solver's own status text (OSQP's or DAQP's; the name is kept for its readers)."""
     iterations: int
     solve_time_s: float
-    """OSQP's own run time (setup excluded) of this step."""
+    """The solver's own run time (setup excluded) of this step."""
     slack: float
+    """The largest of :attr:`slacks`: no predicted speed exceeds its limit by more."""
     q_weights: FloatArray
     """Output weights used this step (adaptive or fixed)."""
     predicted_states: FloatArray
@@ -235,12 +291,70 @@ class MpcResult:
     active_input_bound: bool
     """A U or dU bound is active in the solution."""
     active_soft_limit: bool = field(default=False)
-    """A soft speed limit needed the slack."""
+    """A soft speed limit needed its slack."""
+    slacks: FloatArray = field(default_factory=_no_slacks)
+    """(4,) the slacks in :class:`Slack` order: m/s over u_max, under u_min, rad/s over
+    r_max, under -r_max, each the largest over the horizon."""
+    solver: str = field(default="")
+    """The backend that solved this step ("daqp", "osqp"; empty when none ran)."""
+    clipped: bool = field(default=False)
+    """The guard after the solve had to move the command into U and dU (by more than
+    :data:`CLIP_TOLERANCE`): the QP's own solution broke a hard bound."""
 
     @property
     def constrained(self) -> bool:
         """Any constraint shaped the solution this step."""
         return self.active_input_bound or self.active_soft_limit
+
+
+@dataclass
+class MpcCounters:
+    """What happened over the controller's life (kept across :meth:`IncrementalMpc.reset`).
+
+    A benchmark or the node reads them; nothing in the control law depends on them.
+    """
+
+    steps: int = 0
+    solved: int = 0
+    fallbacks: int = 0
+    """Steps whose command came from a fallback (a failed solve or a non-finite input)."""
+    fallback_plan: int = 0
+    fallback_neutral: int = 0
+    max_iter_hits: int = 0
+    """Solves ended by the iteration limit (OSQP max_iter, DAQP iter_limit)."""
+    inaccurate: int = 0
+    """OSQP "solved inaccurate" solves (not used)."""
+    solver_failures: int = 0
+    """Any other failed solve: infeasible, non-convex, cycling, a non-finite point."""
+    non_finite_inputs: int = 0
+    clip_count: int = 0
+    """Commands the guard after the solve had to move into U and dU."""
+    failure_statuses: dict[str, int] = field(default_factory=dict)
+    """Failed solves by the solver's own status text (e.g. DAQP's "iteration_limit",
+    OSQP's "maximum iterations reached")."""
+
+    def as_dict(self) -> dict[str, int]:
+        """The counts by name (for JSON; :attr:`failure_statuses` apart)."""
+        return {k: v for k, v in self.__dict__.items() if isinstance(v, int)}
+
+
+@dataclass(frozen=True)
+class StepParts:
+    """Where one solved step's time went, by the clock its caller gave the MPC (s)."""
+
+    prediction_s: float = 0.0
+    """Linearisation and eq. 10's prediction (what :meth:`IncrementalMpc.prepare` left)."""
+    qp_build_s: float = 0.0
+    """P, q, the constraint rows and bounds of eqs. 11-13."""
+    solve_s: float = 0.0
+    """The backend's call, its data transfer included."""
+    rest_s: float = 0.0
+    """The plan, the warm start, the result."""
+
+
+#: A command the guard moves by more than this (N, N m) counts as clipped: the QP's
+#: solution broke a U or dU bound by more than any solver tolerance could.
+CLIP_TOLERANCE = 1e-6
 
 
 @dataclass(frozen=True)
@@ -262,10 +376,10 @@ class _Along:
 class IncrementalMpc:
     """The MPC of eqs. 10-13, set up once and updated every step.
 
-    ``step`` relinearises, refreshes the QP data in place (the sparsity pattern is
-    fixed at construction), warm-starts from the shifted previous plan, solves and
-    checks the status. It never raises on a solver failure: it falls back to the
-    previous plan, then to a ramp to zero, and reports which.
+    ``step`` relinearises, refreshes the QP data in place (dimensions fixed at
+    construction), warm-starts the solver, solves and checks the status. It never
+    raises on a solver failure: it falls back to the previous plan, then to a ramp to
+    zero, reports which and counts it in :attr:`counters`.
     """
 
     def __init__(
@@ -274,10 +388,15 @@ class IncrementalMpc:
         settings: MpcSettings,
         adaptive: AdaptiveSettings | None = None,
         sway: SwayModel | None = None,
+        clock: Callable[[], float] | None = None,
     ) -> None:
         self.model = model
         self.settings = settings
         self.sway = sway
+        # The caller's clock, for a benchmark's breakdown of a step (this package reads
+        # none): with one, each solved step leaves its parts in ``last_parts_s``.
+        self._clock = clock
+        self.last_parts_s = StepParts()
         self.nx = state_size(sway)
         self.n_aug = self.nx + N_INPUT
         self._per_step = settings.linearisation == "plan" or sway is not None
@@ -288,7 +407,7 @@ class IncrementalMpc:
         self.out_idx = np.array(s.output_indices)
         self.ny = len(self.out_idx)
         self.n_du = self.nc * N_INPUT
-        self.n_var = self.n_du + 1
+        self.n_var = self.n_du + N_SLACK
         self.q_fixed = np.asarray(s.q_weights, dtype=np.float64)[self.out_idx]
         self._q_fixed_bar2 = np.tile(2.0 * self.q_fixed, self.np_)
         self.r_bar = np.tile(np.asarray(s.r_weights, dtype=np.float64), self.nc)
@@ -327,117 +446,81 @@ class IncrementalMpc:
         self._move_mask = (np.arange(self.nc)[None, :] <= np.arange(self.np_)[:, None]).astype(
             np.float64
         )
-        self._build_constraint_structure()
-        self._solver = osqp.OSQP()
-        self._setup_solver()
+        # The augmented one-step matrices of the per-step prediction and the buffers of
+        # its recursion (see _models_along).
+        na = nx + N_INPUT + 1
+        self._scan_buffer = np.zeros((self.np_, na, na))
+        self._scan_buffer[:, nx:, nx:] = np.eye(N_INPUT + 1)
+        self._along_out = np.zeros((self.np_, na, na + self.n_du))
+        self._along_run = np.zeros((na, na + self.n_du))
+        self._along_start = np.zeros((na, na + self.n_du))
+        self._along_start[:, :na] = np.eye(na)
+        self._eye_input = np.eye(N_INPUT)
+        self._build_qp_structure()
+        self._backend = self._make_backend()
+        self.counters = MpcCounters()
         self.reset()
 
     # ------------------------------------------------------------------ set-up
-    def _build_constraint_structure(self) -> None:
-        nc, np_, n_du = self.nc, self.np_, self.n_du
-        # Soft speed limits at steps 1..Nc and Np only. In the model u and r are each a
-        # first-order lag of one input (eq. 7); after the last move the input is held,
-        # so from step Nc on each speed moves monotonically and its extremes over
-        # Nc..Np are at the two ends: these rows bound every predicted step. With sway
-        # u and r are coupled through v and that argument fails; the held-input tail
-        # also gets a row every Nc steps, where the weak coupling can bend the speeds
-        # (rows at all Np steps would make the QP, and its solve, several times larger).
-        tail = set(range(nc, np_, nc)) if self.sway is not None else set()
-        steps = sorted(set(range(nc)) | tail | {np_ - 1})
+    def _build_qp_structure(self) -> None:
+        """The parts of the QP that never change, and the buffers the steps refresh.
+
+        Variables z = [dU (Nc*2); eps (4, :class:`Slack` order)]. Simple bounds: the dU
+        box and eps >= 0. General rows G: the U rows (tau(k-1) + the running sum of the
+        moves), then one upper row per (speed step, quantity), then one lower row each.
+        """
+        nc, np_, n_du, s = self.nc, self.np_, self.n_du, self.settings
+        # Which steps carry speed rows. With one model held over the horizon (state
+        # linearisation, no sway) u and r are each a first-order lag of one input
+        # (eq. 7) with the input held after the last move, so from step Nc on each
+        # moves monotonically and its extremes over Nc..Np are at the two ends: rows at
+        # steps 1..Nc and Np bound every step. With a model per step (plan
+        # linearisation) or with sway (u and r coupled through v) that argument fails,
+        # and every step gets its rows.
+        steps = list(range(np_)) if self._per_step else sorted(set(range(nc)) | {np_ - 1})
         self._speed_steps = np.array(steps)
         n_speed = len(steps) * len(_SPEED_ROWS)
-        self.n_con = 2 * n_du + 2 * n_speed + 1
-        A = np.zeros((self.n_con, self.n_var))
-        A[:n_du, :n_du] = np.eye(n_du)  # dU bounds
-        A[n_du : 2 * n_du, :n_du] = np.kron(np.tril(np.ones((nc, nc))), np.eye(N_INPUT))  # U
-        self._row_speed_hi = slice(2 * n_du, 2 * n_du + n_speed)
-        self._row_speed_lo = slice(2 * n_du + n_speed, 2 * n_du + 2 * n_speed)
-        A[self._row_speed_hi, n_du] = -1.0
-        A[self._row_speed_lo, n_du] = 1.0
-        A[-1, n_du] = 1.0  # eps >= 0
-        # Sparsity fixed by structure, not by the numbers of one step: a speed row at
-        # step j can depend on move m only if m <= j and the model's Jacobian pattern
-        # links that input to that speed (it does not link F_r to u, nor F_u to r).
-        speed_mask = self._structural_speed_mask()
-        mask = A != 0.0
-        mask[self._row_speed_hi, :n_du] = speed_mask
-        mask[self._row_speed_lo, :n_du] = speed_mask
-        self._A_dense = A
-        self._A_mask_t = mask.T.copy()
-        # Flat (row-major) positions of the pattern's entries in CSC order: column by
-        # column, rows ascending, which is the order OSQP stores Px and Ax in.
-        self._A_csc_order = self._csc_order(mask)
-        self._P_mask_t = np.triu(np.ones((self.n_var, self.n_var), dtype=bool)).T.copy()
-        self._P_mask_t[n_du, :n_du] = False  # no H-eps coupling
-        self._P_mask_t[:n_du, n_du] = False
-        self._P_csc_order = self._csc_order(self._P_mask_t.T)
-        self._P_dense = np.zeros((self.n_var, self.n_var))
-        self._q_lin = np.zeros(self.n_var)
-        self._l = np.full(self.n_con, -_INF)
-        self._u = np.full(self.n_con, _INF)
-        self._l[:n_du] = np.tile(self.dtau_min, nc)
-        self._u[:n_du] = np.tile(self.dtau_max, nc)
-        self._l[-1] = 0.0
+        self.n_speed = n_speed
+        self.n_rows = n_du + 2 * n_speed
+        G = np.zeros((self.n_rows, self.n_var))
+        G[:n_du, :n_du] = np.kron(np.tril(np.ones((nc, nc))), np.eye(N_INPUT))  # U
+        self._row_speed_hi = slice(n_du, n_du + n_speed)
+        self._row_speed_lo = slice(n_du + n_speed, n_du + 2 * n_speed)
+        # Each quantity's rows soften with that quantity's own slack only.
+        hi_cols = np.tile([Slack.SURGE_UPPER, Slack.YAW_RATE_UPPER], len(steps)) + n_du
+        lo_cols = np.tile([Slack.SURGE_LOWER, Slack.YAW_RATE_LOWER], len(steps)) + n_du
+        G[np.arange(n_du, n_du + n_speed), hi_cols] = -1.0  # u - eps_hi <= u_max
+        G[np.arange(n_du + n_speed, self.n_rows), lo_cols] = 1.0  # u + eps_lo >= u_min
+        self._G = G
+        self._lb = np.concatenate([np.tile(self.dtau_min, nc), np.zeros(N_SLACK)])
+        self._ub = np.concatenate([np.tile(self.dtau_max, nc), np.full(N_SLACK, _INF)])
+        self._gl = np.full(self.n_rows, -_INF)
+        self._gu = np.full(self.n_rows, _INF)
         self._speed_max_bar = np.tile(self.speed_max, len(steps))
         self._speed_min_bar = np.tile(self.speed_min, len(steps))
         # Flat positions of the speed rows' entries inside theta_full and x_free.
         st, sr = np.meshgrid(self._speed_steps, np.array(_SPEED_ROWS_LIST), indexing="ij")
         self._speed_state_rows = (st * self.nx + sr).ravel()
+        # Cost: P = blkdiag(2 H, 2 rho_2 I), q = [2 Theta' Qbar E; rho_1 1] (eqs. 12-13).
+        self._P = np.zeros((self.n_var, self.n_var))
+        self._P[n_du:, n_du:] = 2.0 * s.slack_weight * np.eye(N_SLACK)
+        self._q_lin = np.zeros(self.n_var)
+        self._q_lin[n_du:] = s.slack_linear_weight
 
-    def _structural_speed_mask(self) -> npt.NDArray[np.bool_]:
-        """Which (speed row, move) entries of the constraint matrix can be non-zero."""
-        nx = self.nx
-        pattern_a, pattern_b = jacobian_pattern(self.sway)
-        a = np.zeros((self.n_aug, self.n_aug), dtype=bool)
-        a[:nx, :nx] = pattern_a | np.eye(nx, dtype=bool)
-        a[:nx, nx:] = pattern_b
-        a[nx:, nx:] = np.eye(N_INPUT, dtype=bool)
-        reach = np.vstack([pattern_b, np.eye(N_INPUT, dtype=bool)])
-        blocks = np.zeros((self.np_ + 1, len(_SPEED_ROWS), N_INPUT), dtype=bool)
-        for i in range(self.np_):
-            blocks[i] = reach[list(_SPEED_ROWS)]
-            reach = (a.astype(np.int64) @ reach.astype(np.int64)) > 0
-        mask4 = blocks[self._toeplitz_idx[self._speed_steps]]  # (steps, Nc, 2, 2)
-        mask: npt.NDArray[np.bool_] = mask4.transpose(0, 2, 1, 3).reshape(-1, self.n_du)
-        return mask
-
-    @staticmethod
-    def _csc_order(mask: npt.NDArray[np.bool_]) -> npt.NDArray[np.intp]:
-        cols, rows = np.nonzero(mask.T)
-        order: npt.NDArray[np.intp] = rows * mask.shape[1] + cols
-        return order
-
-    @staticmethod
-    def _csc(dense: FloatArray, mask_t: npt.NDArray[np.bool_]) -> sp.csc_matrix:
-        rows, cols = np.nonzero(mask_t.T)
-        # Explicit entries (even zeros) so the pattern never changes between updates.
-        mat = sp.csc_matrix((dense[rows, cols], (rows, cols)), shape=dense.shape)
-        mat.sort_indices()
-        return mat
-
-    def _setup_solver(self) -> None:
+    def _make_backend(self) -> QpBackend:
         s = self.settings
-        # Any positive definite placeholder with the right pattern; step() overwrites it.
-        self._P_dense[:] = np.eye(self.n_var)
-        self._P_dense[self.n_du, self.n_du] = 2.0 * s.slack_weight  # never changes
-        P = self._csc(self._P_dense, self._P_mask_t)
-        A = self._csc(self._A_dense, self._A_mask_t)
-        if P.nnz != int(self._P_mask_t.sum()) or A.nnz != int(self._A_mask_t.sum()):
-            raise AssertionError("QP sparsity pattern lost entries")  # programming error
-        self._solver.setup(
-            P,
-            np.zeros(self.n_var),
-            A,
-            self._l,
-            self._u,
-            verbose=False,
-            eps_abs=s.eps_abs,
-            eps_rel=s.eps_rel,
-            max_iter=s.max_iter,
-            polishing=s.polishing,
-            warm_starting=True,
-            polish_refine_iter=5,
-        )
+        if s.solver == "osqp":
+            P0 = self._P.copy()
+            P0[: self.n_du, : self.n_du] = np.eye(self.n_du)  # any PD placeholder
+            scale = np.ones(self.n_var)
+            # Slacks in units of 1/sqrt(rho_1): measured with rho_1 = 1e4 (units of 0.01)
+            # on 50 of the paper preset's QPs, OSQP solves all in 4000 iterations, where
+            # 2-7 hit max_iter with the slacks unscaled (see qp._OSQP_SCALING).
+            scale[self.n_du :] = min(1.0, 1.0 / math.sqrt(max(s.slack_linear_weight, 1.0)))
+            return OsqpBackend(
+                P0, self._G, s.eps_abs, s.eps_rel, s.max_iter, s.polishing, column_scale=scale
+            )
+        return DaqpBackend(self.n_var, self.n_rows, s.max_iter)
 
     def reset(self, tau_prev: FloatArray | None = None) -> None:
         """Forget the plan; ``tau_prev`` is the wrench now applied (default zero)."""
@@ -445,10 +528,10 @@ class IncrementalMpc:
         self._plan = np.zeros((self.nc, N_INPUT))
         self._plan_next = self.nc  # no usable plan
         self._z_warm = np.zeros(self.n_var)
-        self._q_lin[:] = 0.0
+        self._q_lin[: self.n_du] = 0.0
         self._last_z = np.zeros(self.n_var)
         self._q_last = self.q_fixed
-        self._last_y = np.zeros(self.n_con)
+        self._last_y = np.zeros(self.n_var + self.n_rows)
         self._plan_states: FloatArray | None = None  # (Np, nx) of the last solved plan
         self._plan_taus = np.zeros((self.np_, N_INPUT))
         self._prepared: _Along | None = None
@@ -538,30 +621,44 @@ class IncrementalMpc:
         """Eq. 10 with a model per step, x(j+1) = A_j x(j) + B_j tau(j) + c_j, linearised
         at ``points``/``taus``, as x(k+1..k+Np) = Phi x(k) + d + Theta dU.
 
-        tau(k+j) = tau(k-1) + sum_{m <= min(j, Nc-1)} dtau(k+m): the drift d runs the
-        models with tau(k-1) held, and the sensitivity to the moves follows
-        S(j+1) = A_j S(j) + B_j [1 for moves m <= j].
+        In the augmented state xi(j) = [x(k+j); tau(k+j-1); 1] of eq. 10 each step is one
+        matrix, xi(j+1) = A~_j (xi(j) + E dtau(k+j)) with E the input rows. Over the
+        first Nc steps, where the moves enter, one recursion carries [C | S]: the product
+        C = A~_j .. A~_0 and the sensitivity S to every move. After them no move enters,
+        so every later step is K_j [C | S] with K_j = A~_j .. A~_Nc, and those products
+        come from a prefix scan: log2(Np - Nc) batched products, not Np - Nc sequential
+        ones.
         """
-        nx, np_, n_du = self.nx, self.np_, self.n_du
+        nx, np_, n_du, nc = self.nx, self.np_, self.n_du, self.nc
         A, B, c = linearise_along(self.model, self.sway, points, taus, self.settings.dt_s)
-        # One recursion carries [S(j) | Phi(j) | d(j)]: one product and one addition of
-        # what enters at step j a step.
-        width = n_du + nx + 1
-        enters = np.zeros((np_, nx, width))
-        moves = enters[:, :, :n_du].reshape(np_, nx, self.nc, N_INPUT)
-        moves += B[:, :, None, :] * self._move_mask[:, None, :, None]
-        enters[:, :, width - 1] = np.einsum("jab,b->ja", B, tau_prev) + c
-        out = np.empty((np_, nx, width))
-        run = np.zeros((nx, width))
-        run[:, n_du : n_du + nx] = np.eye(nx)
-        for j in range(np_):
-            np.matmul(A[j], run, out=out[j])
-            out[j] += enters[j]
+        na = nx + N_INPUT + 1
+        steps = self._scan_buffer  # A~_j; the input and constant rows stay [0 I 0; 0 0 1]
+        steps[:, :nx, :nx] = A
+        steps[:, :nx, nx : nx + N_INPUT] = B
+        steps[:, :nx, na - 1] = c
+        out = self._along_out
+        run = self._along_run
+        run[:] = self._along_start
+        for j in range(nc):
+            # Move j enters before step j: xi(j) + E dtau(k+j). (This writes into the
+            # input rows of out[j - 1], which nothing reads: only their state rows are
+            # kept, and the tail starts from out[Nc - 1], written after the last move.)
+            run[nx : nx + N_INPUT, na + N_INPUT * j : na + N_INPUT * (j + 1)] += self._eye_input
+            np.matmul(steps[j], run, out=out[j])
             run = out[j]
+        if np_ > nc:
+            tail = steps[nc:]
+            shift = 1
+            while shift < np_ - nc:
+                tail[shift:] = tail[shift:] @ tail[:-shift]
+                shift *= 2
+            np.matmul(tail, out[nc - 1], out=out[nc:])
+        theta = out[:, :nx, na:].copy()
+        drift = out[:, :nx, nx : nx + N_INPUT] @ tau_prev + out[:, :nx, na - 1]
         return _Along(
-            theta=out[:, :, :n_du].reshape(np_ * nx, n_du),
-            phi=out[:, :, n_du : n_du + nx],
-            drift=out[:, :, width - 1],
+            theta=theta.reshape(np_ * nx, n_du),
+            phi=out[:, :nx, :nx].copy(),
+            drift=drift,
             heading_rad=float(points[0, StateIndex.HEADING]),
             tau_prev=tau_prev.copy(),
         )
@@ -627,6 +724,7 @@ class IncrementalMpc:
         extra += float(sway_m_s)
         total = float(tau0.sum()) + float(state.sum()) + float(reference.sum()) + extra
         if not math.isfinite(total):
+            self.counters.non_finite_inputs += 1
             return self._fallback(np.where(np.isfinite(tau0), tau0, 0.0), "non-finite input", 0.0)
 
         # Heading continuous with the reference, so the error is the shortest turn.
@@ -635,7 +733,10 @@ class IncrementalMpc:
         x0[StateIndex.HEADING] = ref_heading + wrap_pi(
             float(state[StateIndex.HEADING]) - ref_heading
         )
+        clock = self._clock
+        t_start = clock() if clock is not None else 0.0
         x_free, theta_full = self.prediction(x0, tau0, current)
+        t_predicted = clock() if clock is not None else 0.0
         n_du = self.n_du
         theta3 = theta_full.reshape(self.np_, self.nx, n_du)
         if self.ny == self.nx:
@@ -658,47 +759,50 @@ class IncrementalMpc:
         else:
             q, q_bar2 = self.q_fixed, self._q_fixed_bar2
 
-        # eqs. 12-13 in OSQP's 1/2 z'Pz + q'z form: P = 2 H, q = 2 Theta' Qbar E.
+        # eqs. 12-13 in the 1/2 z'Pz + q'z form: P = 2 H, q = 2 Theta' Qbar E.
         weighted2 = theta_out.T * q_bar2  # 2 Theta' Qbar
-        P = self._P_dense
+        P = self._P
         np.matmul(weighted2, theta_out, out=P[:n_du, :n_du])
         P[:n_du, :n_du] += self._r_diag2
         np.matmul(weighted2, err_free, out=self._q_lin[:n_du])
 
         speed_theta = theta_full[self._speed_state_rows]
         speed_free = x_free.ravel()[self._speed_state_rows]
-        A = self._A_dense
-        A[self._row_speed_hi, :n_du] = speed_theta
-        A[self._row_speed_lo, :n_du] = speed_theta
-        self._l[n_du : 2 * n_du].reshape(self.nc, N_INPUT)[:] = self.tau_min - tau0
-        self._u[n_du : 2 * n_du].reshape(self.nc, N_INPUT)[:] = self.tau_max - tau0
-        np.subtract(self._speed_max_bar, speed_free, out=self._u[self._row_speed_hi])
-        np.subtract(self._speed_min_bar, speed_free, out=self._l[self._row_speed_lo])
+        G = self._G
+        G[self._row_speed_hi, :n_du] = speed_theta
+        G[self._row_speed_lo, :n_du] = speed_theta
+        gl, gu = self._gl, self._gu
+        gl[:n_du].reshape(self.nc, N_INPUT)[:] = self.tau_min - tau0
+        gu[:n_du].reshape(self.nc, N_INPUT)[:] = self.tau_max - tau0
+        np.subtract(self._speed_max_bar, speed_free, out=gu[self._row_speed_hi])
+        np.subtract(self._speed_min_bar, speed_free, out=gl[self._row_speed_lo])
 
-        self._solver.update(
-            Px=P.take(self._P_csc_order),
-            Ax=A.take(self._A_csc_order),
-            q=self._q_lin,
-            l=self._l,
-            u=self._u,
-        )
-        self._solver.warm_start(x=self._z_warm)
-        res = self._solver.solve(raise_error=False)
-        info = res.info
-        # The solver's own clock: the pure core reads none.
-        wall = float(info.solve_time) + float(info.polish_time)
-        z = np.asarray(res.x, dtype=np.float64)
-        if info.status_val != osqp.SolverStatus.OSQP_SOLVED or not np.isfinite(z).all():
-            return self._fallback(tau0, str(info.status), wall, int(info.iter))
+        t_built = clock() if clock is not None else 0.0
+        sol = self._backend.solve(P, self._q_lin, G, self._lb, self._ub, gl, gu, self._z_warm)
+        t_solved = clock() if clock is not None else 0.0
+        self.counters.steps += 1
+        if sol.outcome is not QpOutcome.SOLVED:
+            self._count_failure(sol.outcome, sol.status)
+            return self._fallback(tau0, sol.status, sol.solve_time_s, sol.iterations)
+        self.counters.solved += 1
 
+        z, y = sol.z, sol.y
         du = z[:n_du]
         plan = du.reshape(self.nc, N_INPUT)
-        tau = self._clip_command(tau0 + plan[0], tau0)
-        y = np.asarray(res.y, dtype=np.float64)
+        raw = tau0 + plan[0]
+        tau = self._clip_command(raw, tau0)
+        # The QP's own rows keep its plan inside U and dU; the clip is a guard, counted
+        # when it has to act beyond the solvers' precision.
+        clipped = bool(np.abs(tau - raw).max() > CLIP_TOLERANCE)
+        self.counters.clip_count += clipped
         self._last_z, self._last_y = z, y
         self._q_last = q
-        active_input = bool(np.abs(y[: 2 * n_du]).max() > _ACTIVE_DUAL)
-        slack = float(max(z[n_du], 0.0))
+        n_var = self.n_var
+        active_input = bool(
+            max(np.abs(y[:n_du]).max(), np.abs(y[n_var : n_var + n_du]).max()) > _ACTIVE_DUAL
+        )
+        slacks = np.maximum(z[n_du:], 0.0)
+        slack = float(slacks.max())
         predicted = x_free + (theta_full @ du).reshape(self.np_, self.nx)
         self._plan_states = predicted
         self._prepared = None
@@ -710,34 +814,71 @@ class IncrementalMpc:
         warm = self._z_warm
         warm[: n_du - N_INPUT] = du[N_INPUT:]
         warm[n_du - N_INPUT : n_du] = 0.0
-        warm[n_du] = slack
+        warm[n_du:] = slacks
         self.tau_prev = tau
+        if clock is not None:
+            self.last_parts_s = StepParts(
+                prediction_s=t_predicted - t_start,
+                qp_build_s=t_built - t_predicted,
+                solve_s=t_solved - t_built,
+                rest_s=clock() - t_solved,
+            )
         return MpcResult(
             tau=tau,
             status=SolveStatus.SOLVED,
-            osqp_status=str(info.status),
-            iterations=int(info.iter),
-            solve_time_s=wall,
+            osqp_status=sol.status,
+            iterations=sol.iterations,
+            solve_time_s=sol.solve_time_s,
             slack=slack,
             q_weights=q,
             predicted_states=predicted[:, :N_STATE],
             delta_plan=plan,
             active_input_bound=active_input,
-            active_soft_limit=slack > 1e-6,
+            active_soft_limit=slack > _ACTIVE_SLACK,
+            slacks=slacks,
+            solver=self._backend.name,
+            clipped=clipped,
         )
 
     def last_qp(self) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
-        """The QP of the last solved step as dense (P, q, A, l, u), for checks and tests.
+        """The QP of the last step as dense (P, q, A, l, u), for checks and tests.
 
-        P is the full symmetric matrix of OSQP's ``1/2 z'Pz + q'z``; ``l <= Az <= u``.
+        P is the full symmetric matrix of ``1/2 z'Pz + q'z`` and ``l <= Az <= u`` with
+        A = [I; G]: the simple bounds first, then the U rows, the upper speed rows and the
+        lower speed rows (OSQP's form; DAQP gets the same numbers as bounds plus G).
         """
-        P = np.triu(self._P_dense)
-        P = P + np.triu(P, 1).T
-        return P, self._q_lin.copy(), self._A_dense.copy(), self._l.copy(), self._u.copy()
+        A = np.vstack([np.eye(self.n_var), self._G])
+        lo = np.concatenate([self._lb, self._gl])
+        hi = np.concatenate([self._ub, self._gu])
+        return self._P.copy(), self._q_lin.copy(), A, lo, hi
 
     def last_solution(self) -> tuple[FloatArray, FloatArray]:
-        """Primal [dU; eps] and dual solution of the last solved QP."""
+        """Primal [dU; eps] and dual (one per row of ``last_qp``'s A) of the last solved QP."""
         return self._last_z.copy(), self._last_y.copy()
+
+    def speed_rows(self) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """The horizon steps (0-based) carrying speed rows, and the rows' dU part as
+        (upper rows, lower rows) of ``last_qp``'s G, for checks against the prediction."""
+        n_du = self.n_du
+        return (
+            self._speed_steps.copy(),
+            self._G[self._row_speed_hi, :n_du].copy(),
+            self._G[self._row_speed_lo, :n_du].copy(),
+        )
+
+    def set_iteration_limit(self, iterations: int) -> None:
+        """Change the solver's iteration limit now (tests use it to force failures)."""
+        self._backend.set_iteration_limit(iterations)
+
+    def _count_failure(self, outcome: QpOutcome, status: str) -> None:
+        c = self.counters
+        c.failure_statuses[status] = c.failure_statuses.get(status, 0) + 1
+        if outcome is QpOutcome.MAX_ITER:
+            c.max_iter_hits += 1
+        elif outcome is QpOutcome.INACCURATE:
+            c.inaccurate += 1
+        else:
+            c.solver_failures += 1
 
     def _clip_command(self, tau: FloatArray, tau0: FloatArray) -> FloatArray:
         """Keep the command inside U and inside tau(k-1) + [dU_min, dU_max]."""
@@ -748,13 +889,16 @@ class IncrementalMpc:
     def _fallback(
         self, tau0: FloatArray, why: str, wall_s: float, iterations: int = 0
     ) -> MpcResult:
+        self.counters.fallbacks += 1
         if self._plan_next < self.nc:
             tau = self._clip_command(tau0 + self._plan[self._plan_next], tau0)
             self._plan_next += 1
             status = SolveStatus.FALLBACK_PLAN
+            self.counters.fallback_plan += 1
         else:
             tau = self._clip_command(np.zeros(N_INPUT), tau0)  # ramp to zero
             status = SolveStatus.FALLBACK_NEUTRAL
+            self.counters.fallback_neutral += 1
         self._z_warm = np.zeros(self.n_var)
         self._plan_states = None
         self._prepared = None
@@ -770,4 +914,5 @@ class IncrementalMpc:
             predicted_states=np.full((self.np_, N_STATE), np.nan),
             delta_plan=np.zeros((self.nc, N_INPUT)),
             active_input_bound=False,
+            solver=self._backend.name,
         )
