@@ -37,7 +37,8 @@ that the QP's own rows make idle (counted in ``clip_count`` when it acts).
 
 Linearisation (``linearisation = "state"``, the paper's): about the current state and
 the previous input, once per step, with the affine term of
-:func:`asr_autopilot.control.model.discretise`, and held over the horizon (eq. 10 uses one
+:func:`asr_autopilot.control.linearise.linearise_along` (the zero-order hold of the
+linearised model and one RK4 step), and held over the horizon (eq. 10 uses one
 Theta). The current state is chosen over the reference because the robot starts
 metres and up to pi rad away from the reference in every one of the paper's cases: a
 model linearised at the reference would predict the response of a robot that is not
@@ -55,6 +56,10 @@ after a failure) it falls back to the current state.
 Sway: given a :class:`~asr_autopilot.control.model.SwayModel`, the prediction carries a sixth
 state, the sway speed v (last, so indices 0-4 keep their meaning), with the Coriolis
 coupling eq. 8 drops; the cost and the limits still act on eqs. 8-9's five states.
+
+The arithmetic of a step (eqs. 9-13: the models, the prediction, the QP's cost and rows)
+runs in the compiled loops of :mod:`asr_autopilot.control.kernels`; this class keeps
+the state between steps, the solver and the checks.
 """
 
 from __future__ import annotations
@@ -68,15 +73,15 @@ import numpy as np
 import numpy.typing as npt
 
 from asr_autopilot.angles import wrap_pi
+from asr_autopilot.control import kernels
 from asr_autopilot.control.adaptive import AdaptiveSettings, adaptive_weights
-from asr_autopilot.control.linearise import linearise_along, state_size
+from asr_autopilot.control.linearise import state_size
 from asr_autopilot.control.model import (
     N_INPUT,
     N_STATE,
     ModelParams,
     StateIndex,
     SwayModel,
-    discretise,
 )
 from asr_autopilot.control.qp import INF, DaqpBackend, OsqpBackend, QpBackend, QpOutcome
 from asr_autopilot.errors import DimensionError, SettingError
@@ -359,18 +364,18 @@ CLIP_TOLERANCE = 1e-6
 
 @dataclass(frozen=True)
 class _Along:
-    """Eq. 10 along one set of operating points: x(k+1..k+Np) = Phi x(k) + d + Theta dU."""
+    """Eq. 10's models along one set of operating points, and the Theta they give."""
 
+    A: FloatArray
+    """(K, nx, nx): A_d of each step (K = Np), or of the one model held (K = 1)."""
+    B: FloatArray
+    """(K, nx, 2)"""
+    c: FloatArray
+    """(K, nx): the affine terms."""
     theta: FloatArray
     """(Np*nx, Nc*2)"""
-    phi: FloatArray
-    """(Np, nx, nx): A_j ... A_0."""
-    drift: FloatArray
-    """(Np, nx): the response to tau(k-1) held and the affine terms, from x(k) = 0."""
     heading_rad: float
     """Heading of the first operating point (the frame the models were built in)."""
-    tau_prev: FloatArray
-    """tau(k-1) the drift holds."""
 
 
 class IncrementalMpc:
@@ -419,43 +424,12 @@ class IncrementalMpc:
         self.speed_max = np.array([s.surge_max_m_s, s.yaw_rate_max_rad_s])
         self.speed_min = np.array([s.surge_min_m_s, -s.yaw_rate_max_rad_s])
 
-        # Block-Toeplitz index of Theta: block (j, m) is C A~^(j-m) B~ for m <= j (0-based j
-        # = step k+j+1), block Np (all zeros) elsewhere.
-        j = np.arange(self.np_)[:, None]
-        m = np.arange(self.nc)[None, :]
-        self._toeplitz_idx = np.where(m <= j, j - m, self.np_)
         self._steps_t = np.arange(1, self.np_ + 1, dtype=np.float64) * s.dt_s
-        nx = self.nx
-        self._A_aug = np.zeros((self.n_aug, self.n_aug))
-        self._A_aug[nx:, nx:] = np.eye(N_INPUT)
-        self._W = np.zeros((self.np_ + 1, self.n_aug, N_INPUT + 2))
-        self._W[0, nx:, :N_INPUT] = np.eye(N_INPUT)
-        self._blocks = np.zeros((self.np_ + 1, nx, N_INPUT))  # block Np stays zero
-        # theta_full[(j, state), (m, input)] = blocks[toeplitz[j, m], state, input], as one
-        # gather from the flat blocks array.
-        jj, ss, mm, ii = np.meshgrid(
-            np.arange(self.np_),
-            np.arange(nx),
-            np.arange(self.nc),
-            np.arange(N_INPUT),
-            indexing="ij",
-        )
-        flat = (self._toeplitz_idx[jj, mm] * nx + ss) * N_INPUT + ii
-        self._theta_gather = flat.reshape(self.np_ * nx, self.n_du)
-        # Moves that act at horizon step j: m <= j (the input is held after the last).
-        self._move_mask = (np.arange(self.nc)[None, :] <= np.arange(self.np_)[:, None]).astype(
-            np.float64
-        )
-        # The augmented one-step matrices of the per-step prediction and the buffers of
-        # its recursion (see _models_along).
-        na = nx + N_INPUT + 1
-        self._scan_buffer = np.zeros((self.np_, na, na))
-        self._scan_buffer[:, nx:, nx:] = np.eye(N_INPUT + 1)
-        self._along_out = np.zeros((self.np_, na, na + self.n_du))
-        self._along_run = np.zeros((na, na + self.n_du))
-        self._along_start = np.zeros((na, na + self.n_du))
-        self._along_start[:, :na] = np.eye(na)
-        self._eye_input = np.eye(N_INPUT)
+        self._par = kernels.model_vector(model)
+        self._sw = kernels.sway_vector(sway)
+        self._out_idx64 = self.out_idx.astype(np.int64)
+        self._tau_bounds = np.empty((2, N_INPUT))
+        kernels.warm_up()
         self._build_qp_structure()
         self._backend = self._make_backend()
         self.counters = MpcCounters()
@@ -500,7 +474,7 @@ class IncrementalMpc:
         self._speed_min_bar = np.tile(self.speed_min, len(steps))
         # Flat positions of the speed rows' entries inside theta_full and x_free.
         st, sr = np.meshgrid(self._speed_steps, np.array(_SPEED_ROWS_LIST), indexing="ij")
-        self._speed_state_rows = (st * self.nx + sr).ravel()
+        self._speed_state_rows = (st * self.nx + sr).ravel().astype(np.int64)
         # Cost: P = blkdiag(2 H, 2 rho_2 I), q = [2 Theta' Qbar E; rho_1 1] (eqs. 12-13).
         self._P = np.zeros((self.n_var, self.n_var))
         self._P[n_du:, n_du:] = 2.0 * s.slack_weight * np.eye(N_SLACK)
@@ -564,33 +538,11 @@ class IncrementalMpc:
         self, state: FloatArray, tau_prev: FloatArray
     ) -> tuple[FloatArray, FloatArray]:
         """Eq. 10 with one model, linearised about ``state`` and held over the horizon."""
-        dm = discretise(self.model, state, tau_prev, self.settings.dt_s)
-        A_aug = self._A_aug
-        A_aug[:N_STATE, :N_STATE] = dm.A_d
-        A_aug[:N_STATE, N_STATE:] = dm.B_d
-        # W_l = A~^l [B~ | xi(k) | c~]: one 7x7 product per horizon step gives the
-        # Theta blocks (first two columns), the initial-state response and the drift.
-        W = self._W  # W[0, 5:, :2] = I and W[0, 5:, 3] = 0 were set at construction
-        W[0, :N_STATE, :N_INPUT] = dm.B_d
-        W[0, :N_STATE, N_INPUT] = state
-        W[0, N_STATE:, N_INPUT] = tau_prev
-        W[0, :N_STATE, N_INPUT + 1] = dm.c_d
-        # Doubling: W[n:2n] = A~^n W[0:n], so Np + 1 entries take log2(Np + 1) batched
-        # products and as many squarings instead of Np separate products.
-        power = A_aug
-        n = 1
-        while n <= self.np_:
-            m = min(n, self.np_ + 1 - n)
-            np.matmul(power, W[:m], out=W[n : n + m])
-            n += m
-            if n <= self.np_:
-                power = power @ power
-        drift = np.cumsum(W[: self.np_, :N_STATE, N_INPUT + 1], axis=0)
-        x_free = W[1:, :N_STATE, N_INPUT] + drift
-        blocks = self._blocks
-        blocks[: self.np_] = W[: self.np_, :N_STATE, :N_INPUT]
-        theta_full = blocks.ravel().take(self._theta_gather)
-        return x_free, theta_full
+        A, B, c = kernels.linearise_points(
+            self._par, self._sw, state[None, :], tau_prev[None, :], self.settings.dt_s
+        )
+        theta_full = kernels.theta_along(A, B, self.np_, self.nc)
+        return kernels.free_along(A, B, c, self.np_, state, tau_prev), theta_full
 
     def prepare(self) -> None:
         """Do now what the next step needs that does not depend on its state.
@@ -603,7 +555,7 @@ class IncrementalMpc:
         it itself; the result is the same.
         """
         if self._prepared is None and self._along_plan():
-            self._prepared = self._models_along(*self._plan_points(), self.tau_prev)
+            self._prepared = self._models_along(*self._plan_points())
 
     def _along_plan(self) -> bool:
         return self.settings.linearisation == "plan" and self._plan_states is not None
@@ -617,50 +569,19 @@ class IncrementalMpc:
         taus[-1] = self._plan_taus[-1]
         return self._plan_states, taus
 
-    def _models_along(self, points: FloatArray, taus: FloatArray, tau_prev: FloatArray) -> _Along:
+    def _models_along(self, points: FloatArray, taus: FloatArray) -> _Along:
         """Eq. 10 with a model per step, x(j+1) = A_j x(j) + B_j tau(j) + c_j, linearised
-        at ``points``/``taus``, as x(k+1..k+Np) = Phi x(k) + d + Theta dU.
-
-        In the augmented state xi(j) = [x(k+j); tau(k+j-1); 1] of eq. 10 each step is one
-        matrix, xi(j+1) = A~_j (xi(j) + E dtau(k+j)) with E the input rows. Over the
-        first Nc steps, where the moves enter, one recursion carries [C | S]: the product
-        C = A~_j .. A~_0 and the sensitivity S to every move. After them no move enters,
-        so every later step is K_j [C | S] with K_j = A~_j .. A~_Nc, and those products
-        come from a prefix scan: log2(Np - Nc) batched products, not Np - Nc sequential
-        ones.
+        at ``points``/``taus``, and the Theta of eq. 10 through them
+        (:func:`asr_autopilot.control.kernels.theta_along`); neither depends on x(k)
+        or tau(k-1), which enter only the free response.
         """
-        nx, np_, n_du, nc = self.nx, self.np_, self.n_du, self.nc
-        A, B, c = linearise_along(self.model, self.sway, points, taus, self.settings.dt_s)
-        na = nx + N_INPUT + 1
-        steps = self._scan_buffer  # A~_j; the input and constant rows stay [0 I 0; 0 0 1]
-        steps[:, :nx, :nx] = A
-        steps[:, :nx, nx : nx + N_INPUT] = B
-        steps[:, :nx, na - 1] = c
-        out = self._along_out
-        run = self._along_run
-        run[:] = self._along_start
-        for j in range(nc):
-            # Move j enters before step j: xi(j) + E dtau(k+j). (This writes into the
-            # input rows of out[j - 1], which nothing reads: only their state rows are
-            # kept, and the tail starts from out[Nc - 1], written after the last move.)
-            run[nx : nx + N_INPUT, na + N_INPUT * j : na + N_INPUT * (j + 1)] += self._eye_input
-            np.matmul(steps[j], run, out=out[j])
-            run = out[j]
-        if np_ > nc:
-            tail = steps[nc:]
-            shift = 1
-            while shift < np_ - nc:
-                tail[shift:] = tail[shift:] @ tail[:-shift]
-                shift *= 2
-            np.matmul(tail, out[nc - 1], out=out[nc:])
-        theta = out[:, :nx, na:].copy()
-        drift = out[:, :nx, nx : nx + N_INPUT] @ tau_prev + out[:, :nx, na - 1]
+        A, B, c = kernels.linearise_points(self._par, self._sw, points, taus, self.settings.dt_s)
         return _Along(
-            theta=theta.reshape(np_ * nx, n_du),
-            phi=out[:, :nx, :nx].copy(),
-            drift=drift,
+            A=A,
+            B=B,
+            c=c,
+            theta=kernels.theta_along(A, B, self.np_, self.nc),
             heading_rad=float(points[0, StateIndex.HEADING]),
-            tau_prev=tau_prev.copy(),
         )
 
     def _prediction_per_step(
@@ -673,18 +594,17 @@ class IncrementalMpc:
         about the state now at every step.
         """
         along, self._prepared = self._prepared, None
-        if along is None or not np.array_equal(along.tau_prev, tau_prev):
+        if along is None:
             if self._along_plan():
-                along = self._models_along(*self._plan_points(), tau_prev)
-            else:
-                tiles = np.tile(state, (self.np_, 1)), np.tile(tau_prev, (self.np_, 1))
-                along = self._models_along(*tiles, tau_prev)
+                along = self._models_along(*self._plan_points())
+            else:  # one model, the state's, at every step
+                along = self._models_along(state[None, :], tau_prev[None, :])
         # The plan's headings may differ from this step's frame (aligned with the
         # reference) by whole turns: run the models in the plan's frame, then shift back.
         turns = 2.0 * math.pi * round((float(state[2]) - along.heading_rad) / (2.0 * math.pi))
         x0 = state.copy()
         x0[StateIndex.HEADING] -= turns
-        x_free = along.phi @ x0 + along.drift
+        x_free = kernels.free_along(along.A, along.B, along.c, self.np_, x0, tau_prev)
         x_free[:, StateIndex.HEADING] += turns
         return x_free, along.theta
 
@@ -705,7 +625,7 @@ class IncrementalMpc:
         ``sway_m_s`` the sway speed now, used when the controller has a sway model.
         """
         state = np.asarray(state, dtype=np.float64)
-        reference = np.asarray(reference, dtype=np.float64)
+        reference = np.ascontiguousarray(reference, dtype=np.float64)
         if state.shape != (N_STATE,):
             raise DimensionError(f"state must have shape ({N_STATE},), got {state.shape}")
         if reference.shape != (self.np_, N_STATE):
@@ -738,13 +658,7 @@ class IncrementalMpc:
         x_free, theta_full = self.prediction(x0, tau0, current)
         t_predicted = clock() if clock is not None else 0.0
         n_du = self.n_du
-        theta3 = theta_full.reshape(self.np_, self.nx, n_du)
-        if self.ny == self.nx:
-            theta_out = theta_full
-            err_free = (x_free - reference).ravel()
-        else:
-            theta_out = theta3[:, self.out_idx, :].reshape(self.np_ * self.ny, n_du)
-            err_free = (x_free[:, self.out_idx] - reference[:, self.out_idx]).ravel()
+        theta_out, err_free = kernels.output_errors(theta_full, x_free, reference, self._out_idx64)
 
         if self.adaptive.enabled:
             err_pred = (err_free + theta_out @ self._z_warm[:n_du]).reshape(self.np_, self.ny)
@@ -759,23 +673,29 @@ class IncrementalMpc:
         else:
             q, q_bar2 = self.q_fixed, self._q_fixed_bar2
 
-        # eqs. 12-13 in the 1/2 z'Pz + q'z form: P = 2 H, q = 2 Theta' Qbar E.
-        weighted2 = theta_out.T * q_bar2  # 2 Theta' Qbar
-        P = self._P
-        np.matmul(weighted2, theta_out, out=P[:n_du, :n_du])
-        P[:n_du, :n_du] += self._r_diag2
-        np.matmul(weighted2, err_free, out=self._q_lin[:n_du])
-
-        speed_theta = theta_full[self._speed_state_rows]
-        speed_free = x_free.ravel()[self._speed_state_rows]
-        G = self._G
-        G[self._row_speed_hi, :n_du] = speed_theta
-        G[self._row_speed_lo, :n_du] = speed_theta
-        gl, gu = self._gl, self._gu
-        gl[:n_du].reshape(self.nc, N_INPUT)[:] = self.tau_min - tau0
-        gu[:n_du].reshape(self.nc, N_INPUT)[:] = self.tau_max - tau0
-        np.subtract(self._speed_max_bar, speed_free, out=gu[self._row_speed_hi])
-        np.subtract(self._speed_min_bar, speed_free, out=gl[self._row_speed_lo])
+        # eqs. 12-13 in the 1/2 z'Pz + q'z form: P = 2 H, q = 2 Theta' Qbar E; the U rows'
+        # bounds and the speed rows from the prediction.
+        bounds = self._tau_bounds
+        np.subtract(self.tau_min, tau0, out=bounds[0])
+        np.subtract(self.tau_max, tau0, out=bounds[1])
+        P, G, gl, gu = self._P, self._G, self._gl, self._gu
+        kernels.fill_qp(
+            theta_full,
+            x_free,
+            theta_out,
+            err_free,
+            q_bar2,
+            self._r_diag2,
+            self._speed_state_rows,
+            self._speed_max_bar,
+            self._speed_min_bar,
+            bounds,
+            P,
+            self._q_lin,
+            G,
+            gl,
+            gu,
+        )
 
         t_built = clock() if clock is not None else 0.0
         sol = self._backend.solve(P, self._q_lin, G, self._lb, self._ub, gl, gu, self._z_warm)
@@ -786,7 +706,7 @@ class IncrementalMpc:
             return self._fallback(tau0, sol.status, sol.solve_time_s, sol.iterations)
         self.counters.solved += 1
 
-        z, y = sol.z, sol.y
+        z, y = np.ascontiguousarray(sol.z), sol.y
         du = z[:n_du]
         plan = du.reshape(self.nc, N_INPUT)
         raw = tau0 + plan[0]
@@ -801,20 +721,17 @@ class IncrementalMpc:
         active_input = bool(
             max(np.abs(y[:n_du]).max(), np.abs(y[n_var : n_var + n_du]).max()) > _ACTIVE_DUAL
         )
-        slacks = np.maximum(z[n_du:], 0.0)
+        # The plan's states and wrenches (the next step linearises along them) and the
+        # next warm start: this plan shifted by one move, the last held.
+        predicted, self._plan_taus = kernels.plan_of_solution(
+            z, x_free, theta_full, tau0, self._z_warm
+        )
+        slacks = self._z_warm[n_du:].copy()
         slack = float(slacks.max())
-        predicted = x_free + (theta_full @ du).reshape(self.np_, self.nx)
         self._plan_states = predicted
         self._prepared = None
-        moves_made = np.minimum(np.arange(self.np_), self.nc - 1)
-        self._plan_taus = tau0 + np.cumsum(plan, axis=0)[moves_made]
         self._plan = plan
         self._plan_next = 1
-        # Warm start of the next step: this plan shifted by one move, the last held.
-        warm = self._z_warm
-        warm[: n_du - N_INPUT] = du[N_INPUT:]
-        warm[n_du - N_INPUT : n_du] = 0.0
-        warm[n_du:] = slacks
         self.tau_prev = tau
         if clock is not None:
             self.last_parts_s = StepParts(
