@@ -30,13 +30,14 @@ from __future__ import annotations
 
 import enum
 from dataclasses import dataclass
-from typing import Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import daqp
 import numpy as np
 import numpy.typing as npt
-import osqp
-import scipy.sparse as sp
+
+if TYPE_CHECKING:
+    import scipy.sparse as sp
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -254,6 +255,11 @@ class OsqpBackend:
         self._P_order = _csc_order(mask_p)
         self._l = np.full(n + m, -INF)
         self._u = np.full(n + m, INF)
+        # Imported here: osqp and scipy.sparse cost a quarter of a second of every start
+        # of a process whose controller never uses them (the default is DAQP).
+        import osqp  # noqa: PLC0415
+
+        self._osqp: Any = osqp
         self._solver = osqp.OSQP()
         self._solver.setup(
             _csc(P0, mask_p),
@@ -312,11 +318,11 @@ class OsqpBackend:
         y = np.asarray(res.y, dtype=np.float64)
         y[:n] /= d
         status_val = info.status_val
-        if status_val == osqp.SolverStatus.OSQP_SOLVED and np.isfinite(z).all():
+        if status_val == self._osqp.SolverStatus.OSQP_SOLVED and np.isfinite(z).all():
             outcome = QpOutcome.SOLVED
-        elif status_val == osqp.SolverStatus.OSQP_MAX_ITER_REACHED:
+        elif status_val == self._osqp.SolverStatus.OSQP_MAX_ITER_REACHED:
             outcome = QpOutcome.MAX_ITER
-        elif status_val == osqp.SolverStatus.OSQP_SOLVED_INACCURATE:
+        elif status_val == self._osqp.SolverStatus.OSQP_SOLVED_INACCURATE:
             outcome = QpOutcome.INACCURATE
         else:
             outcome = QpOutcome.FAILED
@@ -341,7 +347,11 @@ def _csc_order(mask: npt.NDArray[np.bool_]) -> npt.NDArray[np.intp]:
 def _csc(dense: FloatArray, mask: npt.NDArray[np.bool_]) -> sp.csc_matrix:
     rows, cols = np.nonzero(mask)
     # Explicit entries (even zeros) so the pattern never changes between updates.
-    mat = sp.csc_matrix((dense[rows, cols], (rows, cols)), shape=dense.shape)
+    import scipy.sparse  # noqa: PLC0415 - see OsqpBackend.__init__
+
+    mat: sp.csc_matrix = scipy.sparse.csc_matrix(
+        (dense[rows, cols], (rows, cols)), shape=dense.shape
+    )
     mat.sort_indices()
     if mat.nnz != int(mask.sum()):
         raise AssertionError("QP sparsity pattern lost entries")  # a programming error

@@ -15,7 +15,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.stats
 
 from asr_autopilot.estimation.measurements import (
     ACCEPTED,
@@ -25,6 +24,7 @@ from asr_autopilot.estimation.measurements import (
     FloatArray,
     KindStats,
     UpdateResult,
+    chi2_quantile,
 )
 from asr_autopilot.settings.schema import param
 
@@ -84,7 +84,7 @@ class DepthFilter:
 
     def __init__(self, settings: DepthFilterSettings) -> None:
         self.settings = settings
-        self._gate = float(scipy.stats.chi2.ppf(settings.gate_probability, 1))
+        self._gate = chi2_quantile(settings.gate_probability, 1)
         self._counts = [0, 0, 0]
         self._x = np.zeros(2)
         self._P = np.eye(2)

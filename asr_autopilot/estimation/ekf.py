@@ -30,7 +30,6 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.stats
 
 from asr_autopilot.angles import wrap_pi
 from asr_autopilot.control.model import N_INPUT, ModelParams, dynamics, jacobians
@@ -47,6 +46,7 @@ from asr_autopilot.estimation.measurements import (
     KindStats,
     MeasurementKind,
     UpdateResult,
+    chi2_quantile,
     gyro_innovation,
     heading_innovation,
     position_innovation,
@@ -200,9 +200,7 @@ class Ekf:
         self.model = model
         self.settings = settings
         self._Qc = settings.process_noise_density()
-        self._gate = {
-            dim: float(scipy.stats.chi2.ppf(settings.gate_probability, dim)) for dim in (1, 2)
-        }
+        self._gate = {dim: chi2_quantile(settings.gate_probability, dim) for dim in (1, 2)}
         self._counts: dict[MeasurementKind, list[int]] = {
             kind: [0, 0, 0]
             for kind in (MeasurementKind.POSITION, MeasurementKind.HEADING, MeasurementKind.GYRO)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import enum
 import math
+import statistics
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -32,6 +33,24 @@ REJECTED_GATE = "gate"
 
 class EstimatorError(AsrError, ValueError):
     """An estimator was called with an argument it cannot use (e.g. a negative dt)."""
+
+
+def chi2_quantile(probability: float, dof: int) -> float:
+    """The chi-square quantile of the NIS gates, for 1 or 2 degrees of freedom.
+
+    In closed form (scipy.stats gives the same to 1e-12, tests/unit/test_ekf.py; its
+    import alone took 1.5 s of each autopilot start): with 1 dof the NIS is the square
+    of one standard normal, so the quantile is Phi^-1((1 - p) / 2)^2 (the lower tail:
+    (1 + p) / 2 rounds away the digits of a p near 1); with 2 dof its
+    CDF is 1 - exp(-x / 2), so the quantile is -2 ln(1 - p).
+    """
+    if not 0.0 < probability < 1.0:
+        raise EstimatorError(f"gate probability must be in (0, 1), got {probability}")
+    if dof == 1:
+        return statistics.NormalDist().inv_cdf(0.5 * (1.0 - probability)) ** 2
+    if dof == 2:
+        return -2.0 * math.log1p(-probability)
+    raise EstimatorError(f"the gates have 1 or 2 degrees of freedom, not {dof}")
 
 
 class EkfIndex(enum.IntEnum):

@@ -95,3 +95,34 @@ def test_bench_reports_the_flown_preset_with_its_parts_and_counters() -> None:
     assert set(parts) == {"prepare_us", "prediction_us", "qp_build_us", "solve_us", "rest_us"}
     assert all(v > 0 for v in parts.values()), parts
     assert report["counters"]["solved"] == 120
+
+
+def test_bench_chain_reports_the_float_path_equal_to_the_reference() -> None:
+    """tools/bench_chain.py: allocation + PWM on the float path give the same pulses and
+    the same applied wrench as the vectorised reference, flown and saturating."""
+    proc = subprocess.run(
+        [
+            sys.executable,
+            str(ROOT / "tools" / "bench_chain.py"),
+            "--json",
+            "--steps",
+            "200",
+            "--random",
+            "200",
+            "--seed",
+            "14",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+        cwd=ROOT,
+    )
+    assert proc.returncode == 0, proc.stderr
+    report = json.loads(proc.stdout)
+    assert report["jets"] == 4
+    assert (report["pulse_mismatches"], report["applied_wrench_bit_equal"]) == (0, True)
+    assert report["random_saturated"] > 0  # the saturating branch ran
+    for part in ("alloc_pwm", "alloc_pwm_saturating", "chain_after_mpc"):
+        timing = report[part]
+        assert timing["fast_median_us"] > 0 and timing["reference_median_us"] > 0, timing

@@ -451,3 +451,24 @@ def test_settings_from_toml_tables_are_validated_with_file_and_key() -> None:
         from_table(EkfSettings, {"initial_position_sigma_m": 0.05}, "estimator.toml", "ekf")
     with pytest.raises(ConfigError, match=r"depth\.water_density_kg_m3"):
         from_table(DepthFilterSettings, {"water_density_kg_m3": 10.0}, "estimator.toml", "depth")
+
+
+@pytest.mark.parametrize("dof", [1, 2])
+@pytest.mark.parametrize("probability", [0.5, 0.9, 0.9973, 0.99, 0.999999])
+def test_the_gates_closed_form_quantile_is_scipys(dof: int, probability: float) -> None:
+    import scipy.stats  # noqa: PLC0415 - the reference, kept out of the package's imports
+
+    from asr_autopilot.estimation.measurements import chi2_quantile  # noqa: PLC0415
+
+    expected = float(scipy.stats.chi2.ppf(probability, dof))
+    assert abs(chi2_quantile(probability, dof) - expected) < 1e-12 * max(1.0, expected)
+
+
+def test_the_gates_quantile_refuses_what_it_cannot_give() -> None:
+    from asr_autopilot.estimation.measurements import EstimatorError, chi2_quantile  # noqa: PLC0415
+
+    for bad in (0.0, 1.0, -0.1, float("nan")):
+        with pytest.raises(EstimatorError):
+            chi2_quantile(bad, 1)
+    with pytest.raises(EstimatorError):
+        chi2_quantile(0.9, 3)
