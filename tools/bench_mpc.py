@@ -47,10 +47,10 @@ from asr_autopilot.control.model import ModelParams, discretise, rk4_step
 from asr_autopilot.control.mpc import (
     IncrementalMpc,
     MpcCounters,
-    MpcSettings,
     SolveStatus,
     StepParts,
 )
+from asr_autopilot.control.mpc_settings import MpcSettings
 from asr_autopilot.control.qp import INF, DaqpBackend, OsqpBackend, QpBackend, QpOutcome
 from asr_autopilot.guidance.scenarios import Scenario, make_scenario
 from asr_autopilot.settings.autopilot import AutopilotConfig, load_autopilot

@@ -16,7 +16,8 @@ import numpy.typing as npt
 from asr_autopilot.control.adaptive import AdaptiveSettings
 from asr_autopilot.control.allocation import Allocator
 from asr_autopilot.control.model import SwayModel
-from asr_autopilot.control.mpc import IncrementalMpc, MpcResult, MpcSettings, SolveStatus
+from asr_autopilot.control.mpc import IncrementalMpc, MpcResult, SolveStatus
+from asr_autopilot.control.mpc_settings import MpcSettings
 from asr_autopilot.control.pwm import JetPwm
 from asr_autopilot.estimation import NavState
 from asr_autopilot.settings.config import VehicleConfig

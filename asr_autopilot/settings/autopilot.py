@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from asr_autopilot.control.mpc import MpcSettings
+from asr_autopilot.control.mpc_settings import MpcSettings
 from asr_autopilot.errors import ConfigError
 from asr_autopilot.estimation import DepthFilterSettings, EkfSettings
 from asr_autopilot.guidance.mission_runner import MissionSettings

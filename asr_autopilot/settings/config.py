@@ -24,7 +24,7 @@ import numpy as np
 from asr_autopilot.control.adaptive import AdaptiveSettings
 from asr_autopilot.control.allocation import Allocator, ThrusterSpec
 from asr_autopilot.control.model import ModelParams
-from asr_autopilot.control.mpc import MpcSettings
+from asr_autopilot.control.mpc_settings import MpcSettings
 from asr_autopilot.control.pwm import PwmMap
 from asr_autopilot.errors import ConfigError
 from asr_autopilot.settings.schema import from_table, param

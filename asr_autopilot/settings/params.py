@@ -34,7 +34,7 @@ from pathlib import Path
 from typing import Any, Literal, TypeVar
 
 from asr_autopilot.control.adaptive import AdaptiveSettings
-from asr_autopilot.control.mpc import MpcSettings
+from asr_autopilot.control.mpc_settings import MpcSettings
 from asr_autopilot.errors import AsrError, SettingError
 from asr_autopilot.estimation.settings import EkfSettings
 from asr_autopilot.io.atomic import remove_stale_temps, set_aside, write_text_atomic

@@ -16,7 +16,7 @@ import pytest
 from asr_autopilot.control.adaptive import AdaptiveSettings
 from asr_autopilot.control.allocation import ThrusterSpec
 from asr_autopilot.control.model import ModelParams
-from asr_autopilot.control.mpc import MpcSettings
+from asr_autopilot.control.mpc_settings import MpcSettings
 from asr_autopilot.control.pwm import PwmMap
 from asr_autopilot.errors import ConfigError, SettingError
 from asr_autopilot.settings.config import (

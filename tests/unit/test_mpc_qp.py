@@ -22,10 +22,10 @@ from asr_autopilot.control.model import N_STATE, ModelParams, SwayModel, discret
 from asr_autopilot.control.mpc import (
     IncrementalMpc,
     MpcResult,
-    MpcSettings,
     Slack,
     SolveStatus,
 )
+from asr_autopilot.control.mpc_settings import MpcSettings
 from asr_autopilot.settings.autopilot import load_autopilot
 from asr_autopilot.settings.config import config_dir, load_controller, preset_path
 

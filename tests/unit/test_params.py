@@ -13,7 +13,7 @@ from typing import Any
 import pytest
 
 from asr_autopilot.control.adaptive import AdaptiveSettings
-from asr_autopilot.control.mpc import MpcSettings
+from asr_autopilot.control.mpc_settings import MpcSettings
 from asr_autopilot.estimation.settings import EkfSettings
 from asr_autopilot.mavlink_numbers import ParamType
 from asr_autopilot.settings.params import (
