@@ -34,6 +34,7 @@ from asr_autopilot.errors import UsageError
 from asr_autopilot.guidance.scenarios import SCENARIO_NAMES
 from asr_autopilot.settings.config import ControllerConfig, load_controller, preset_path, read_toml
 from asr_autopilot.sim.compare import compare, standard_variants
+from asr_autopilot.sim.provenance import source_commit
 
 ROOT = Path(__file__).resolve().parents[1]
 TUNED = ROOT / "config" / "tuned"
@@ -49,23 +50,8 @@ Cell = tuple[float | None, float | None]
 
 
 def commit() -> str:
-    """The checked-out commit, with ``-dirty`` when tracked files have uncommitted changes."""
-    try:
-        head = subprocess.run(
-            ["git", "-C", str(ROOT), "rev-parse", "--short=10", "HEAD"],
-            capture_output=True,
-            text=True,
-            check=True,
-        ).stdout.strip()
-        dirty = subprocess.run(
-            ["git", "-C", str(ROOT), "status", "--porcelain", "--untracked-files=no"],
-            capture_output=True,
-            text=True,
-            check=True,
-        ).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
-    return head + ("-dirty" if dirty else "")
+    """The checked-out commit of this repository (see :func:`source_commit`)."""
+    return source_commit(ROOT)
 
 
 def tuned_q(preset: str) -> tuple[float, ...] | None:

@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -35,6 +34,7 @@ import numpy as np
 
 from asr_autopilot.settings.config import ControllerConfig, load_controller, preset_path
 from asr_autopilot.sim.compare import mean_converged_rms, run_cases, with_q
+from asr_autopilot.sim.provenance import source_commit
 
 ROOT = Path(__file__).resolve().parents[1]
 ORDER = ("rectangle", "broken-line", "line-yx", "line-y3")
@@ -46,23 +46,8 @@ LOG_HI = np.array([100.0, 100.0, 10.0, 10.0, 10.0])
 
 
 def commit() -> str:
-    """The checked-out commit, with ``-dirty`` when the tree has uncommitted changes."""
-    try:
-        head = subprocess.run(
-            ["git", "-C", str(ROOT), "rev-parse", "--short=10", "HEAD"],
-            capture_output=True,
-            text=True,
-            check=True,
-        ).stdout.strip()
-        dirty = subprocess.run(
-            ["git", "-C", str(ROOT), "status", "--porcelain", "--untracked-files=no"],
-            capture_output=True,
-            text=True,
-            check=True,
-        ).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
-    return head + ("-dirty" if dirty else "")
+    """The checked-out commit of this repository (see :func:`source_commit`)."""
+    return source_commit(ROOT)
 
 
 def _value(v: float | None) -> float:
