@@ -34,7 +34,7 @@ from pathlib import Path
 from typing import Any, Literal, TypeVar
 
 from asr_autopilot.control.adaptive import AdaptiveSettings
-from asr_autopilot.control.mpc import MpcSettings
+from asr_autopilot.control.mpc_settings import MpcSettings
 from asr_autopilot.errors import AsrError, SettingError
 from asr_autopilot.estimation.settings import EkfSettings
 from asr_autopilot.io.atomic import remove_stale_temps, set_aside, write_text_atomic
@@ -236,6 +236,7 @@ DEFAULT_REFS: tuple[ParamRef, ...] = (
     ParamRef("MPC_R_FU", "mpc", "r_weights", 0, "F_u"),
     ParamRef("MPC_R_FR", "mpc", "r_weights", 1, "F_r"),
     ParamRef("MPC_RHO", "mpc", "slack_weight"),
+    ParamRef("MPC_RHO_LIN", "mpc", "slack_linear_weight"),
     ParamRef("MPC_NP", "mpc", "prediction_horizon"),
     ParamRef("MPC_NC", "mpc", "control_horizon"),
     ParamRef("MPC_FU_MIN", "mpc", "tau_min", 0, "F_u"),
@@ -253,14 +254,23 @@ DEFAULT_REFS: tuple[ParamRef, ...] = (
     ParamRef("MPC_EPS_REL", "mpc", "eps_rel"),
     ParamRef("MPC_MAX_ITER", "mpc", "max_iter"),
     ParamRef("MPC_POLISH", "mpc", "polishing"),
+    ParamRef("MPC_SOLVER", "mpc", "solver"),
+    ParamRef("MPC_LIN", "mpc", "linearisation"),
+    ParamRef("MPC_OUTPUT", "mpc", "output"),
     ParamRef("ADPT_ENABLE", "adaptive", "enabled"),
+    ParamRef("ADPT_LAW", "adaptive", "law"),
     *(ParamRef(f"ADPT_K_{s.upper()}", "adaptive", "gain", i, s) for i, s in enumerate(_XYZUR)),
     *(
         ParamRef(f"ADPT_S_{s.upper()}", "adaptive", "amplification", i, s)
         for i, s in enumerate(_XYZUR)
     ),
+    *(
+        ParamRef(f"ADPT_M_{s.upper()}", "adaptive", "max_multiple", i, s)
+        for i, s in enumerate(_XYZUR)
+    ),
     ParamRef("ADPT_OFFSET", "adaptive", "offset"),
     ParamRef("ADPT_SIGNED", "adaptive", "signed"),
+    ParamRef("ADPT_POS_ERR", "adaptive", "position_error"),
     ParamRef("EKF_ACC_NSE_U", "ekf", "surge_accel_noise_m_s2_rthz"),
     ParamRef("EKF_ACC_NSE_R", "ekf", "yaw_accel_noise_rad_s2_rthz"),
     ParamRef("EKF_POS_NSE", "ekf", "position_noise_m_s_rthz"),
