@@ -23,6 +23,8 @@ from tests.harness.udp_proxy import Faults
 NEUTRAL_US = 1500
 LAP_S = 80.0
 """One lap of the 16 m rectangle at 0.2 m/s."""
+TRACK_TARGET_M = 0.10
+"""Issue 4's target for the rectangle's lap RMS."""
 SETTLE_S = 20.0
 """From the SITL's start: arming (the EKF's home takes 5 s of fixes) and the first
 metres from the start point (2.5, 2) onto the path."""
@@ -79,7 +81,10 @@ def test_a_lossy_late_vehicle_link_still_tracks_the_rectangle(tmp_path: Path) ->
     print(f"datagrams lost to and from the SITL: {lost[0]:.3f}, {lost[1]:.3f}")
     assert all(0.05 < share < 0.15 for share in lost), lost  # the faults were injected
     assert errors["clean"] < 0.1, errors
-    assert errors["faulty"] <= 2.0 * errors["clean"], errors
+    # Still tracking: within issue 4's rectangle target, and within 3x the clean lap. The
+    # ratio spread with the host's load: 1.05-1.4x on quiet runs, 2.1x and 2.4x (0.065 m
+    # against 0.027-0.031) on runs with half the CPU stolen, where a 2x bound failed.
+    assert errors["faulty"] <= min(TRACK_TARGET_M, 3.0 * errors["clean"]), errors
 
 
 def _texts_after(stack: Stack, since: int) -> list[str]:
