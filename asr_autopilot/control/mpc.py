@@ -254,7 +254,6 @@ class IncrementalMpc:
         self._clock = clock
         self.last_parts_s = StepParts()
         self.nx = state_size(sway)
-        self.n_aug = self.nx + N_INPUT
         self._per_step = settings.linearisation == "plan" or sway is not None
         self.adaptive = adaptive if adaptive is not None else AdaptiveSettings()
         s = settings
