@@ -237,3 +237,21 @@ def test_a_run_resolves_to_its_settings_the_current_as_components(tmp_path: Path
     assert settings.controller == {"adaptive": {"enabled": True}, "mpc": {"prediction_horizon": 12}}
     assert math.isclose(settings.current_north_m_s, 0.0, abs_tol=1e-12)
     assert math.isclose(settings.current_east_m_s, 0.1)
+
+
+SHIPPED = Path(__file__).resolve().parents[2] / "config" / "sweeps"
+#: The shipped specs the README gives results of, and how many runs each plans.
+SHIPPED_RUNS = {
+    "adaptive-vs-fixed.toml": 4 * 20 * 3 * 4,
+    "adaptive-vs-fixed-sitl.toml": 4 * 20 * 3 * 4,
+    "current-envelope.toml": 3 * 6 * 3 * 2,
+}
+
+
+@pytest.mark.parametrize(("name", "runs"), sorted(SHIPPED_RUNS.items()))
+def test_every_shipped_spec_loads_and_plans_its_runs(name: str, runs: int) -> None:
+    # The README's commands name these files: a clean clone must hold them (an ignore
+    # rule for the output folder once kept all of config/sweeps/ out of the repository).
+    spec = load_spec(SHIPPED / name)
+    assert len(plan(spec)) == runs
+    assert spec.comparison is not None
