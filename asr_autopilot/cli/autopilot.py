@@ -169,7 +169,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"asr-autopilot: {err}", file=sys.stderr)
         return 2
     for warning in params.load_warnings:
-        log.warning("%s: %s", params_path, warning)
+        log.warning("%s", warning)  # each names the file
     links = config.links
     try:
         vehicle = Link(
@@ -184,7 +184,12 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         gcs = Link(
-            args.gcs, links.gcs_system_id, links.gcs_component_id, name="gcs", signing=gcs_key
+            args.gcs,
+            links.gcs_system_id,
+            links.gcs_component_id,
+            name="gcs",
+            signing=gcs_key,
+            flood_guard=True,
         )
     except LinkOpenError as err:
         vehicle.close()

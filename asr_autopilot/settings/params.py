@@ -27,6 +27,7 @@ import json
 import math
 import re
 import struct
+import sys
 import typing
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
@@ -38,6 +39,7 @@ from asr_autopilot.control.mpc_settings import MpcSettings
 from asr_autopilot.errors import AsrError, SettingError
 from asr_autopilot.estimation.settings import EkfSettings
 from asr_autopilot.io.atomic import remove_stale_temps, set_aside, write_text_atomic
+from asr_autopilot.io.state_file import DamagedStateError, decode_state_json, read_state_bytes
 from asr_autopilot.mavlink_numbers import PARAM_ID_MAX_LEN, ParamType
 
 T = TypeVar("T")
@@ -52,8 +54,14 @@ STATUSTEXT_MAX_LEN = 50
 """Length of MAVLink's STATUSTEXT text field: the bound on :attr:`SetResult.message`."""
 PERSIST_VERSION = 1
 """Version written in, and required of, the persistence file."""
+PARAMS_FILE_MAX_BYTES = 1024 * 1024
+"""Largest persistence file loaded, in bytes; a larger one is damaged, set aside unread.
+The file holds one short line per parameter set away from its default (a few kB for
+every parameter there is): 1 MiB is hundreds of times that."""
 
 _NAME_RE = re.compile(r"[A-Z][A-Z0-9_]*")
+_FLOAT_MAX_INT = int(sys.float_info.max)
+"""The largest integer a float holds: beyond it float(), math.isfinite() raise OverflowError."""
 
 
 class ParamSpecError(AsrError, ValueError):
@@ -514,6 +522,8 @@ class ParamStore:
             value = float(value)
         if not isinstance(value, (int, float)):
             raise _RejectedError(f"{name}: {value!r} is not a number")
+        if isinstance(value, int) and abs(value) > _FLOAT_MAX_INT:  # float() would raise
+            raise _RejectedError(f"{name}: an integer of {value.bit_length()} bits not in {rng}")
         if not math.isfinite(value):
             raise _RejectedError(f"{name}: {_fmt(value)} not in {rng}")
         if spec.kind == "float":
@@ -573,16 +583,20 @@ class ParamStore:
         write_text_atomic(path, text + "\n")
 
     def _load(self, path: Path) -> None:
-        """Apply the stored values; never raises for a bad file, only warns."""
+        """Apply the stored values; never raises for a bad file, only warns.
+
+        A file that cannot be read or decoded (whatever its bytes; too large, a directory
+        in its place) or is not a version-1 table is set aside as ``<name>.corrupt`` and
+        the defaults stay; a value the parameter does not accept is skipped.
+        """
         remove_stale_temps(path)  # left by a kill -9 mid-save
         try:
-            data = path.read_bytes()
-        except FileNotFoundError:
-            return
-        except OSError as err:
-            self.load_warnings.append(f"{path}: unreadable ({err}); using defaults")
-            return
-        params = _parse(data)
+            data = read_state_bytes(path, PARAMS_FILE_MAX_BYTES)
+            if data is None:  # no file: nothing set yet
+                return
+            params: dict[str, Any] | str = _parse(decode_state_json(data))
+        except DamagedStateError as err:
+            params = _damage(err)
         if isinstance(params, str):
             kept = set_aside(path)
             self.load_warnings.append(f"{path}: {params}; using defaults, {kept}")
@@ -639,12 +653,17 @@ class ParamStore:
         return obj
 
 
-def _parse(data: bytes) -> dict[str, Any] | str:
-    """The "params" table of a persistence file, or what is wrong with the file."""
-    try:
-        doc = json.loads(data.decode("utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as err:
-        return f"corrupt ({type(err).__name__})"
+def _damage(err: DamagedStateError) -> str:
+    """What is wrong with a persistence file that could not be read or decoded."""
+    if err.stage == "read":
+        return err.reason  # unreadable (...), too large (...)
+    if isinstance(err.decode_error, (UnicodeDecodeError, json.JSONDecodeError)):
+        return f"corrupt ({type(err.decode_error).__name__})"
+    return f"corrupt ({err.reason})"
+
+
+def _parse(doc: object) -> dict[str, Any] | str:
+    """The "params" table of a decoded persistence file, or what is wrong with the file."""
     if not isinstance(doc, dict) or not isinstance(doc.get("params"), dict):
         return "corrupt (no params table)"
     if doc.get("version") != PERSIST_VERSION:
