@@ -3,15 +3,19 @@
 from __future__ import annotations
 
 import argparse
+import errno
+import os
 import signal
+import socket
 import sys
 from pathlib import Path
 from types import FrameType
 
 from asr_autopilot.errors import AsrError
 from asr_autopilot.exits import unix_tool
+from asr_autopilot.io.links import LinkOpenError, parse_url
 from asr_autopilot.io.mavlink_io import MavlinkEndpoint
-from asr_autopilot.io.signing import load_key
+from asr_autopilot.io.signing import SigningKey, load_key
 from asr_autopilot.settings.locate import find_config
 from asr_autopilot.version import __version__, add_version_option
 from sitl.server import SitlServer
@@ -30,7 +34,8 @@ def _parser() -> argparse.ArgumentParser:
         "--listen",
         required=True,
         metavar="URL",
-        help="pymavlink connection to serve, e.g. udpin:127.0.0.1:14560",
+        help="link to serve: udpin:HOST:PORT (e.g. udpin:127.0.0.1:14560), udpout:, tcp:, "
+        "tcpin:HOST:PORT or a serial device DEVICE[,BAUD]",
     )
     p.add_argument(
         "--profile", default="pool", help="sensor profile: pool, gps, or a TOML file (default pool)"
@@ -85,6 +90,36 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+def _open(url: str, system_id: int, key: SigningKey | None) -> MavlinkEndpoint:
+    """The --listen link, opened; LinkOpenError naming it and why not, in one line.
+
+    The address is checked first, as asr-autopilot checks its own: pymavlink would take
+    a port out of range or a mistyped scheme and fail deep inside with a traceback
+    (OverflowError, ValueError), or bind ``udpin::PORT`` to every interface.
+    """
+    given = " ".join(url.split())
+    try:
+        target = parse_url(url)
+    except LinkOpenError as err:
+        raise LinkOpenError(f"listen link {err}") from None
+    try:
+        return MavlinkEndpoint(target, system_id=system_id, component_id=1, signing=key)
+    except (OSError, ValueError, OverflowError) as err:
+        raise LinkOpenError(f"listen link {given}: cannot open: {_open_problem(err)}") from None
+
+
+def _open_problem(err: BaseException) -> str:
+    """Why a link did not open, in a few words (its errno's text, not the whole chain
+    pyserial or pymavlink wraps around it)."""
+    if isinstance(err, socket.gaierror):
+        return "host not found"
+    code = getattr(err, "errno", None)
+    if code == errno.EADDRINUSE:
+        return "port already in use"
+    reason = os.strerror(code) if isinstance(code, int) and code > 0 else str(err)
+    return " ".join(reason.split())
+
+
 @unix_tool("asr-sitl")
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``asr-sitl``."""
@@ -105,9 +140,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"asr-sitl: {err}", file=sys.stderr)
         return 2
     try:
-        link = MavlinkEndpoint(args.listen, system_id=args.system_id, component_id=1, signing=key)
-    except OSError as err:
-        print(f"asr-sitl: cannot open {args.listen}: {err.strerror or err}", file=sys.stderr)
+        link = _open(args.listen, args.system_id, key)
+    except LinkOpenError as err:
+        print(f"asr-sitl: {err}", file=sys.stderr)
         return 2
     truth = None
     try:
@@ -121,7 +156,7 @@ def main(argv: list[str] | None = None) -> int:
             system_id=args.system_id,
         )
         if args.truth is not None:
-            truth = TruthWriter(args.truth, server.plant.truth_columns)
+            truth = TruthWriter(args.truth, server.truth_columns)
             server.truth = truth
     except (OSError, ValueError) as err:
         link.close()

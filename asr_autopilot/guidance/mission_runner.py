@@ -95,6 +95,15 @@ class MissionSettings:
         "absolute-altitude global frame), always, never",
         choices=("auto", "always", "never"),
     )
+    max_distance_m: float = param(
+        0.0,
+        unit="m",
+        doc="farthest from home a mission item's point may lie; an upload with one at or "
+        "beyond it is refused (0 = the geofence radius in force, FS_FENCE_R; with that "
+        "0 too, no limit)",
+        lo=0.0,
+        hi=100000.0,
+    )
 
 
 class EventKind(enum.Enum):

@@ -57,13 +57,18 @@ MAX_HOLD_S = 86400.0
 
 
 class MissionItemError(AsrError, ValueError):
-    """An item the vehicle refuses, with the MAV_MISSION_RESULT that says why."""
+    """An item the vehicle refuses, with the MAV_MISSION_RESULT that says why.
 
-    def __init__(self, result: MissionResult, seq: int, problem: str) -> None:
-        super().__init__(f"mission item {seq}: {problem}")
+    ``note``: a second line for the operator (a STATUSTEXT holds 50 characters), e.g.
+    which setting a limit comes from; empty: none.
+    """
+
+    def __init__(self, result: MissionResult, seq: int, problem: str, note: str = "") -> None:
+        super().__init__(f"mission item {seq}: {problem}" + (f" ({note})" if note else ""))
         self.result = result
         self.seq = seq
         self.problem = problem
+        self.note = note
 
 
 @dataclass(frozen=True)

@@ -100,13 +100,25 @@ def _keep_in_memory(items: list[MissionItem]) -> None:
     del items
 
 
+def _both(further: Callable[[MissionItem], None]) -> Callable[[MissionItem], None]:
+    """:func:`check_item`, then ``further`` (which may assume a well-formed item)."""
+
+    def check(item: MissionItem) -> None:
+        check_item(item)
+        further(item)
+
+    return check
+
+
 class MissionServer:
     """The mission and the fence in force, and the transfer in progress.
 
     ``commit(items)`` is called with a complete, checked mission before it replaces the
     one in force (the node stores it on disk there); if it raises, the upload fails with
     MAV_MISSION_ERROR and nothing changes. ``commit_fence`` does the same for the fence
-    (None: kept in memory only).
+    (None: kept in memory only). ``check_mission_item`` checks each mission item further
+    as it arrives, after :func:`check_item` (the node's: its distance from home, which
+    only the node knows); it raises :class:`MissionItemError` to refuse the upload.
     """
 
     def __init__(
@@ -118,9 +130,13 @@ class MissionServer:
         *,
         fence_items: list[MissionItem] | None = None,
         commit_fence: Commit | None = None,
+        check_mission_item: Callable[[MissionItem], None] | None = None,
     ) -> None:
+        mission_check = check_item if check_mission_item is None else _both(check_mission_item)
         self._plans: dict[int, _Plan] = {
-            MissionType.MISSION: _Plan("Mission", list(items), check_item, check_mission, commit),
+            MissionType.MISSION: _Plan(
+                "Mission", list(items), mission_check, check_mission, commit
+            ),
             MissionType.FENCE: _Plan(
                 "Fence",
                 list(fence_items or []),
@@ -281,8 +297,10 @@ class MissionServer:
         self.counters["refused_items"] += 1
         # The reason first: a client reading the ACK then finds it already there.
         noun = self._plans[kind].noun
+        note = [_text(Severity.WARNING, err.note)] if err.note else []
         return [
             _text(Severity.WARNING, f"{noun} item {err.seq} refused: {err.problem}"),
+            *note,
             _ack(peer, err.result, kind),
         ]
 

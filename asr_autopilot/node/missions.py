@@ -15,12 +15,24 @@ The fence (MAV_MISSION_TYPE_FENCE) is uploaded, stored (``fence.json`` beside
 ``mission.json``; beside another mission file ``<stem>.fence.json``) and reloaded the
 same way; :meth:`Missions.fence_clearance_m` places it about home once home is known and
 tells the geofence failsafe how far inside it (or outside) the robot is.
+
+An uploaded item whose point lies at or beyond ``[mission] max_distance_m`` from home (0:
+the geofence radius in force) is refused with MAV_MISSION_INVALID and a STATUSTEXT
+(:mod:`asr_autopilot.mission.reach`; the uploaded home item, not flown, is not
+measured). A global item uploaded before home is known cannot be measured yet: the
+upload is accepted with a STATUSTEXT saying so, and the mission is measured when MISSION
+is asked for (:meth:`Missions.available`), once home is known; MISSION cannot be
+selected before that anyway. Refusing such uploads outright, as a "go here" before home
+is, would refuse every mission a ground station sends on connecting, before the first
+fixes. The same check at MISSION also catches a mission stored by an earlier run about
+another home, and a limit lowered since the upload.
 """
 
 from __future__ import annotations
 
 import logging
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -41,13 +53,19 @@ from asr_autopilot.guidance.targets import Target, TargetReport, crabbed
 from asr_autopilot.guidance.trajectory import Path as GuidancePath
 from asr_autopilot.io import telemetry
 from asr_autopilot.io.mavlink_io import Incoming
-from asr_autopilot.io.mission_store import MissionStore
+from asr_autopilot.io.mission_store import FENCE_FILE_MAX_BYTES, MissionStore
 from asr_autopilot.io.telemetry import Message
 from asr_autopilot.mavlink_numbers import Severity
-from asr_autopilot.mission.commands import MissionCommandT, commands_from_items
+from asr_autopilot.mission.commands import MissionCommandT, command_from_item, commands_from_items
 from asr_autopilot.mission.fence import Fence, LocalFence, check_fence, within_geofence
-from asr_autopilot.mission.items import MissionItem
+from asr_autopilot.mission.items import (
+    GLOBAL_FRAMES,
+    POSITION_COMMANDS,
+    MissionItem,
+    MissionItemError,
+)
 from asr_autopilot.mission.protocol import MissionServer, Outgoing, Peer
+from asr_autopilot.mission.reach import ReachLimit, check_reach
 from asr_autopilot.node.gcs import addressed_to
 
 log = logging.getLogger(__name__)
@@ -56,6 +74,8 @@ FloatArray = npt.NDArray[np.float64]
 
 #: MISSION_CURRENT period, s of vehicle time.
 CURRENT_PERIOD_S = 1.0
+#: Said with the ACK of an upload some of whose points cannot be measured yet.
+UNMEASURED_TEXT = "No home yet: item distances checked at MISSION"
 
 
 def fence_path(mission_path: Path) -> Path:
@@ -69,7 +89,7 @@ class FenceInForce:
     """The fence in force, and where it lies about home (placed once home is known)."""
 
     def __init__(self, store_path: Path | None) -> None:
-        self.store = MissionStore(store_path, check_fence, "fence")
+        self.store = MissionStore(store_path, check_fence, "fence", FENCE_FILE_MAX_BYTES)
         self.items = self.store.load()
         """The fence's items as stored (what the protocol serves)."""
         if self.store.load_warning:
@@ -93,6 +113,68 @@ class FenceInForce:
         if self._placed is None or self._placed[0] != origin:
             self._placed = (origin, self.fence.about(*origin))
         return self._placed[1]
+
+
+def _no_home() -> Home | None:
+    return None
+
+
+def _no_geofence_m() -> float:
+    return 0.0
+
+
+class Reach:
+    """How far from home mission items may lie, and the home they are measured from.
+
+    ``home`` and ``geofence_radius_m`` are read when an item is checked: the node's home
+    (None until it is known) and the geofence radius in force (FS_FENCE_R, which a
+    PARAM_SET changes). Until they are given, no home is known and no geofence is set.
+    """
+
+    def __init__(self, settings: MissionSettings) -> None:
+        self.settings = settings
+        self.home: Callable[[], Home | None] = _no_home
+        self.geofence_radius_m: Callable[[], float] = _no_geofence_m
+
+    def limit(self) -> ReachLimit:
+        """``[mission] max_distance_m``, or the geofence radius when that is 0."""
+        own_m = self.settings.max_distance_m
+        if own_m > 0.0:
+            return ReachLimit(own_m, "[mission] max_distance_m")
+        return ReachLimit(self.geofence_radius_m(), "FS_FENCE_R (geofence radius)")
+
+    def home_lat_lon(self) -> tuple[float, float] | None:
+        home = self.home()
+        return None if home is None else (home.lat_deg, home.lon_deg)
+
+    def check_item(self, item: MissionItem) -> None:
+        """An uploaded item (already found well-formed): refused if it lies too far."""
+        if not self._is_home_item(item):
+            check_reach(item, self.home_lat_lon(), self.limit())
+
+    def first_too_far(self, items: list[MissionItem]) -> MissionItemError | None:
+        """Why the first item of ``items`` lying too far is refused (None: none does)."""
+        for item in items:
+            try:
+                self.check_item(item)
+            except MissionItemError as err:
+                return err
+        return None
+
+    def unmeasured(self, items: list[MissionItem]) -> bool:
+        """Some item flies to a global point while home is not known to measure it from."""
+        if self.home() is None:
+            return any(_global_point(item) and not self._is_home_item(item) for item in items)
+        return False
+
+    def _is_home_item(self, item: MissionItem) -> bool:
+        """Item 0 as the home an ArduPilot-style ground station uploads: not flown, so
+        not measured (``[mission] home_item``)."""
+        return item.seq == 0 and skips_home_item([command_from_item(item)], self.settings)
+
+
+def _global_point(item: MissionItem) -> bool:
+    return item.command in POSITION_COMMANDS and item.frame in GLOBAL_FRAMES
 
 
 @dataclass(frozen=True)
@@ -124,8 +206,13 @@ class Missions:
         self.commands: list[MissionCommandT] = commands_from_items(items)
         """The mission in force as the runner flies it (``server.items`` converted)."""
         self.fence = FenceInForce(None if store_path is None else fence_path(store_path))
+        self.reach = Reach(settings)
         self.server = MissionServer(
-            items, self._commit, fence_items=self.fence.items, commit_fence=self.fence.commit
+            items,
+            self._commit,
+            fence_items=self.fence.items,
+            commit_fence=self.fence.commit,
+            check_mission_item=self.reach.check_item,
         )
         self.settings = settings
         self.system_id = system_id
@@ -137,6 +224,16 @@ class Missions:
         self._next_current_s = 0.0
         self.pending: list[Message] = []
         """Messages produced on vehicle time (events), sent with the step's telemetry."""
+        self._reach_told: tuple[int, tuple[float, float] | None, ReachLimit] | None = None
+        """(uploads, home, limit) when an item was last reported too far at MISSION."""
+
+    def measure_from(
+        self, home: Callable[[], Home | None], geofence_radius_m: Callable[[], float]
+    ) -> None:
+        """Where uploads are measured from (the node's home, None until known) and the
+        geofence radius in force, which ``[mission] max_distance_m`` 0 stands for."""
+        self.reach.home = home
+        self.reach.geofence_radius_m = geofence_radius_m
 
     # ---------------------------------------------------------------- link
     def handle(self, msg: Incoming, now_s: float) -> list[Message]:
@@ -144,7 +241,11 @@ class Missions:
         fields = msg.fields
         if not addressed_to(fields, self.system_id, self.component_id):
             return []
+        uploads = self.server.counters["uploads"]
         out = self.server.handle(msg.type, fields, Peer(msg.src_system, msg.src_component), now_s)
+        if self.server.counters["uploads"] != uploads and self.reach.unmeasured(self.items):
+            # Before the ACK, so that a client reading the ACK finds it already there.
+            out.insert(0, ("statustext", {"severity": Severity.NOTICE, "text": UNMEASURED_TEXT}))
         return self._encode(out) + self._changed()
 
     def poll(self, now_s: float) -> list[Message]:
@@ -177,9 +278,35 @@ class Missions:
             return False
         return within_geofence(north_m, east_m, radius_m, placed)
 
+    @property
+    def items(self) -> list[MissionItem]:
+        """The mission in force, as uploaded."""
+        return self.server.items
+
     def available(self) -> bool:
-        """A mission with at least one item to fly is in force."""
-        return len(self.server.items) > self._first_item()
+        """A mission with at least one item to fly is in force, none of its items too far
+        from home (measured once home is known; a STATUSTEXT names the first too far)."""
+        return len(self.server.items) > self._first_item() and self._within_reach()
+
+    def _within_reach(self) -> bool:
+        """No item lies too far from the home known now (True while none is known:
+        MISSION waits for home anyway). The first too far is reported once per mission,
+        home and limit."""
+        home = self.reach.home_lat_lon()
+        if home is None:
+            return True
+        limit = self.reach.limit()
+        far = self.reach.first_too_far(self.items)
+        if far is None:
+            return True
+        told = (self.server.counters["uploads"], home, limit)
+        if told != self._reach_told:
+            self._reach_told = told
+            self.pending.append(
+                telemetry.statustext(Severity.WARNING, f"Mission item {far.seq} is {far.problem}")
+            )
+            self.pending.append(telemetry.statustext(Severity.WARNING, far.note))
+        return False
 
     def _first_item(self) -> int:
         """The first item flown: 1 when item 0 is the uploaded home, else 0."""

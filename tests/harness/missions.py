@@ -18,9 +18,13 @@ from asr_autopilot.gcs.mission_client import MissionClient
 from asr_autopilot.geodesy import ned_to_geodetic
 from asr_autopilot.mavlink_numbers import MavFrame, MissionCommand
 from asr_autopilot.mission.items import MissionItem
+from asr_autopilot.settings.sensor_profile import load_profile
 from tests.harness.stack import Stack
 
-HOME = (47.3977419, 8.5455938)
+_SITL_PROFILE = load_profile("pool")
+#: Where the SITL's robot is (its default profile's origin; it starts a few m from it):
+#: the vehicle refuses items farther than the geofence radius from its home.
+HOME = (_SITL_PROFILE.home_lat_deg, _SITL_PROFILE.home_lon_deg)
 
 
 def global_wp(
@@ -44,8 +48,8 @@ def ardupilot_style() -> list[MissionItem]:
         frame=MavFrame.GLOBAL_INT,
         command=MissionCommand.NAV_WAYPOINT,
         current=1,
-        x=473977419,
-        y=85455938,
+        x=round(HOME[0] * 1e7),
+        y=round(HOME[1] * 1e7),
         z=488.0,
     )
     return [
