@@ -12,10 +12,12 @@ What "down" can mean depends on the transport:
 * serial and ``tcp:``: the port or connection failed; reopened by :meth:`Link.poll`.
 * ``udpout:``: UDP is connectionless, so the socket never fails when the peer goes away:
   the link stays up and only silence shows it. The caller judges liveness from
-  :attr:`Link.last_heard_s`.
+  :attr:`Link.last_heard_s`. The socket is connected to the peer: datagrams from any
+  other address are dropped by the kernel.
 * ``udpin:`` (and ``udp:``, which pymavlink opens as ``udpin:``): likewise up while the
   socket is open; it keeps the endpoint's one-peer rule (the first address that speaks
-  MAVLink, replaced only after it has been silent).
+  MAVLink, replaced only after it has been silent). Its port is bound exclusively: a
+  second process cannot bind it too (it fails with "port already in use").
 * ``tcpin:``: up while it listens; it serves one client at a time (a client that
   leaves, or whose connection fails, frees the place for the next; see
   :class:`~asr_autopilot.io.mavlink_io.MavlinkEndpoint`). Sends while no client is
@@ -37,6 +39,7 @@ from types import TracebackType
 from typing import Any
 
 from asr_autopilot.errors import AsrError
+from asr_autopilot.io.intake import Intake
 from asr_autopilot.io.mavlink_io import Incoming, LinkStats, MavlinkEndpoint, wait_readable
 from asr_autopilot.io.signing import SigningKey
 
@@ -149,9 +152,13 @@ class Link:
         name: str,
         retry_s: float = 1.0,
         signing: SigningKey | None = None,
+        flood_guard: bool = False,
     ) -> None:
+        """``flood_guard``: what arrives goes through an :class:`~.intake.Intake` (the
+        ground station's link: a flood there must not starve the control loop)."""
         self.name = name
         self.signing = signing
+        self.flood_guard = flood_guard
         self._given = url.strip()
         try:
             self.url = parse_url(url)
@@ -187,8 +194,6 @@ class Link:
                 target = f"{device},{baud}"
             else:
                 host, port = target.split(":")[1:]
-                if kind == "udpin" and _port_taken(host, int(port)):
-                    raise self._error("port already in use")
                 if kind in ("udpout", "udpbcast"):  # pymavlink would silently drop every send
                     socket.getaddrinfo(host, int(port), socket.AF_INET, socket.SOCK_DGRAM)
             return MavlinkEndpoint(
@@ -197,6 +202,7 @@ class Link:
                 self.component_id,
                 autoreconnect=False,
                 signing=self.signing,
+                intake=Intake() if self.flood_guard else None,
             )
         except LinkOpenError:
             raise
@@ -261,6 +267,12 @@ class Link:
     def peer(self) -> tuple[str, int] | None:
         """udpin: the address of the one peer heard (None before, or while down)."""
         return None if self._endpoint is None else self._endpoint.peer
+
+    @property
+    def backlog(self) -> int:
+        """Messages its flood guard holds, still to be decoded (0 without one)."""
+        intake = None if self._endpoint is None else self._endpoint.intake
+        return 0 if intake is None else intake.waiting
 
     def fileno(self) -> int | None:
         """Descriptor to wait on for incoming data; None while down."""
@@ -352,23 +364,6 @@ class Link:
         tb: TracebackType | None,
     ) -> None:
         self.close()
-
-
-def _port_taken(host: str, port: int) -> bool:
-    """Whether a UDP port is bound already.
-
-    pymavlink binds udpin sockets with SO_REUSEADDR, with which Linux lets a second
-    socket bind the same port (and take part of the traffic) instead of failing. A probe
-    bound without it does fail then.
-    """
-    if port == 0:
-        return False
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
-        try:
-            probe.bind((host, port))
-        except OSError as err:
-            return err.errno == errno.EADDRINUSE  # anything else: the real open reports it
-    return False
 
 
 def _open_problem(kind: str, url: str, err: BaseException) -> str:

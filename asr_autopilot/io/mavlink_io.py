@@ -12,15 +12,18 @@ links.
 from __future__ import annotations
 
 import errno
+import math
 import os
 import select
 import socket
+import sys
 import time
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager, suppress
 from dataclasses import dataclass, field
 from typing import Any
 
+from asr_autopilot.io.intake import Intake
 from asr_autopilot.io.signing import SigningKey, signing_timestamp
 
 os.environ.setdefault("MAVLINK20", "1")  # before pymavlink is imported: MAVLink 2 framing
@@ -39,6 +42,10 @@ REFUSED_REASON = "Invalid signature"
 #: Wall seconds a silent udpin peer keeps its place before another address may take it
 #: (an autopilot restarted on a new source port).
 PEER_TIMEOUT_S = 2.0
+#: Datagrams one receive of a link with an :class:`~.intake.Intake` reads at most: the
+#: rest wait in the kernel for the next (a loop that read until EAGAIN would never end
+#: under a flood faster than it reads).
+DATAGRAMS_PER_RECEIVE = 1024
 
 
 @dataclass
@@ -56,6 +63,10 @@ class LinkStats:
     """Signing on: messages refused for a wrong signature or a replayed or stale timestamp."""
     refused: dict[str, int] = field(default_factory=dict)
     """Signing on: the messages refused (unsigned or badly signed), by type."""
+    coalesced: int = 0
+    """With an intake: repeats of a message waiting to be decoded, dropped undecoded."""
+    shed: int = 0
+    """With an intake: frames dropped undecoded because its queue was full (a flood)."""
 
     def add(self, other: LinkStats) -> None:
         """Add ``other``'s counts to these."""
@@ -64,6 +75,8 @@ class LinkStats:
         self.foreign += other.foreign
         self.unsigned += other.unsigned
         self.bad_signature += other.bad_signature
+        self.coalesced += other.coalesced
+        self.shed += other.shed
         for kind, count in other.refused.items():
             self.refused[kind] = self.refused.get(kind, 0) + count
 
@@ -163,8 +176,13 @@ class MavlinkEndpoint:
         *,
         autoreconnect: bool = True,
         signing: SigningKey | None = None,
+        intake: Intake | None = None,
     ) -> None:
         """Open ``url``; an OSError (or ValueError for a malformed url) if it cannot be.
+
+        A udpin socket is bound exclusively (nobody else can bind its port while it is
+        open, see :func:`_bind_exclusive`); a udpout socket is connected to its peer, so
+        the kernel drops datagrams from any other address (see :func:`_connect`).
 
         ``autoreconnect=False`` is for a caller that reopens the link itself: pymavlink
         then neither reconnects nor prints, and makes one TCP connect attempt, not a
@@ -174,6 +192,10 @@ class MavlinkEndpoint:
         With ``signing`` every message sent is signed and only validly signed, fresh
         messages are received (see :mod:`asr_autopilot.io.signing`); the others are
         counted in :attr:`stats` (``unsigned``, ``bad_signature``, ``refused``).
+
+        With ``intake`` (a link a flood can reach: the ground station's) what arrives
+        goes through it (:mod:`asr_autopilot.io.intake`): repeats coalesced, heartbeats
+        first, the rest decoded at its bounded rate, queued or shed.
         """
         retries = {} if autoreconnect else {"retries": 0}
         self._conn: Any = mavutil.mavlink_connection(
@@ -183,6 +205,15 @@ class MavlinkEndpoint:
             autoreconnect=autoreconnect,
             **retries,
         )
+        if isinstance(self._conn, mavutil.mavudp):
+            try:
+                if self._conn.udp_server:
+                    _bind_exclusive(self._conn)
+                elif not self._conn.broadcast:
+                    _connect(self._conn)
+            except OSError:
+                self._conn.close()
+                raise
         self._writer: Any = self._conn
         """What framed bytes are written to (pymavlink's own write, by default)."""
         if not autoreconnect:
@@ -217,6 +248,14 @@ class MavlinkEndpoint:
         self._check_failed = False
         if signing is not None:
             self._enable_signing(signing)
+        self._intake = intake
+        if intake is not None and signing is not None:
+            intake.refuse_unsigned = self._refuse_unsigned_id
+
+    @property
+    def intake(self) -> Intake | None:
+        """The flood guard this link's messages go through, if any."""
+        return self._intake
 
     def _enable_signing(self, key: SigningKey) -> None:
         """pymavlink's signing, with every refusal counted, and one flaw mended.
@@ -265,6 +304,11 @@ class MavlinkEndpoint:
         self._check_failed = False
         stats.refused[name] = stats.refused.get(name, 0) + 1
         return False
+
+    def _refuse_unsigned_id(self, msg_id: int) -> None:
+        """The intake's refusal of an unsigned frame, counted as the parser's would be."""
+        self._check_failed = False
+        self._refuse(self._conn.mav, msg_id)
 
     def _signing_clock(self) -> None:
         """Keep the signing clock no later than the wall clock (at most once a second)."""
@@ -316,14 +360,44 @@ class MavlinkEndpoint:
                 self._receive_client(out)
             else:
                 self._receive_stream(out)
+            if self._intake is not None:
+                self._decode_intake(out)
         except OSError as failure:
             if not out:
                 raise
             self._error = failure
         return out
 
+    def _decode_intake(self, out: list[Incoming]) -> None:
+        """Decode what the intake lets through now, and take up its counts."""
+        intake = self._intake
+        assert intake is not None
+        mav = self._conn.mav
+        for entry in intake.take():
+            self._parse_datagram(mav, entry.data, out)
+        stats = intake.stats
+        self.stats.coalesced += stats.coalesced
+        self.stats.shed += stats.shed
+        stats.coalesced = stats.shed = 0
+
+    def _parse_datagram(self, mav: Any, data: bytes, out: list[Incoming]) -> bool:
+        """Parse one datagram's bytes as the continuation of the stream; True if it
+        held a valid message."""
+        self._start_datagram(mav, data)
+        try:
+            msgs = mav.parse_buffer(data) or []
+        except Exception:  # pymavlink raises on some malformed frames
+            self.stats.bad_data += 1
+            msgs = []
+        kept = [self._keep(m, out) for m in msgs]  # every frame counted, not just the first
+        return any(kept)
+
     def _receive_stream(self, out: list[Incoming]) -> None:
-        while True:
+        """Every message waiting (with an intake: at most its burst; the rest stay in
+        the socket, and TCP's flow control holds the sender back; there is no queue to
+        let heartbeats pass, so a flood on TCP delays them)."""
+        cap = math.inf if self._intake is None else self._intake.burst
+        while len(out) < cap:
             try:
                 msg = self._conn.recv_msg()
             except OSError:
@@ -411,7 +485,8 @@ class MavlinkEndpoint:
         """
         conn = self._conn
         sock = conn.port
-        while True:
+        intake = None if conn.broadcast else self._intake  # a peer first, for udpbcast
+        for _ in range(DATAGRAMS_PER_RECEIVE if intake is not None else sys.maxsize):
             try:
                 data, addr = sock.recvfrom(UDP_MAX_PACKET_LEN)
             except (BlockingIOError, InterruptedError):
@@ -420,6 +495,9 @@ class MavlinkEndpoint:
                 continue
             if conn.first_byte:
                 conn.auto_mavlink_version(data)
+            if intake is not None:
+                intake.offer(data)
+                continue
             mav = conn.mav
             self._start_datagram(mav, data)
             chunk: bytes = data
@@ -470,7 +548,8 @@ class MavlinkEndpoint:
         the peer has been silent for PEER_TIMEOUT_S and a new address speaks MAVLink.
         """
         sock = self._conn.port
-        while True:
+        intake = self._intake
+        for _ in range(DATAGRAMS_PER_RECEIVE if intake is not None else sys.maxsize):
             try:
                 data, addr = sock.recvfrom(UDP_MAX_PACKET_LEN)
             except (BlockingIOError, InterruptedError):
@@ -478,19 +557,18 @@ class MavlinkEndpoint:
             except ConnectionRefusedError:  # ICMP port unreachable for an earlier send
                 continue
             now = time.monotonic()
-            stranger = self.peer is not None and addr != self.peer
-            if stranger and now - self._peer_heard < PEER_TIMEOUT_S:
+            fresh = now - self._peer_heard < PEER_TIMEOUT_S
+            if self.peer is not None and addr != self.peer and fresh:
                 self.stats.foreign += 1
                 continue
-            self._start_datagram(self._conn.mav, data)
-            try:
-                msgs = self._conn.mav.parse_buffer(data) or []
-            except Exception:  # pymavlink raises on some malformed frames
-                self.stats.bad_data += 1
-                msgs = []
+            if intake is not None and addr == self.peer:
+                # The peer's (well-framed) datagrams keep it; what is decoded is the
+                # intake's choice. Anyone else must first send a valid message.
+                intake.offer(data)
+                self._peer_heard = now
+                continue
             kept: list[Incoming] = []
-            decoded = [self._keep(m, kept) for m in msgs]  # every frame counted
-            if not any(decoded):
+            if not self._parse_datagram(self._conn.mav, data, kept):
                 continue  # garbage makes nobody a peer, nor keeps one alive
             if addr != self.peer:  # the first peer, or a new one after silence
                 self.peer = addr
@@ -558,6 +636,45 @@ class MavlinkEndpoint:
                 _drain_serial(conn.port, drain_s)
         finally:
             conn.close()
+
+
+def _bind_exclusive(conn: Any) -> None:
+    """Rebind a pymavlink udpin socket without SO_REUSEADDR.
+
+    pymavlink binds udpin sockets with SO_REUSEADDR, with which Linux lets any other
+    socket that sets it too bind the same port and take a share of its datagrams (a
+    second SITL, or a hijacker taking the autopilot's overrides). A socket bound without
+    it cannot be shared: the other bind fails with EADDRINUSE, and so does this one if
+    the port is held already.
+    """
+    old = conn.port
+    address = old.getsockname()
+    old.close()
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        sock.bind(address)
+    except OSError:
+        sock.close()
+        raise
+    sock.set_inheritable(False)
+    sock.setblocking(False)
+    conn.port = sock
+    conn.fd = sock.fileno()
+
+
+def _connect(conn: Any) -> None:
+    """Connect a pymavlink udpout socket to its destination.
+
+    An unconnected socket takes datagrams from any address: anyone who finds its port
+    could inject sensor messages into the autopilot (a fake GPS, attitude or TIMESYNC).
+    Connected, the kernel delivers only the destination's. The name is resolved once,
+    here, and pymavlink is told so.
+    """
+    host, port = conn.destination_addr
+    ip = socket.gethostbyname(host)
+    conn.port.connect((ip, port))
+    conn.destination_addr = (ip, port)
+    conn.resolved_destination_addr = ip
 
 
 def _reset_parser(mav: Any) -> None:

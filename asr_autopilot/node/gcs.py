@@ -26,6 +26,7 @@ from asr_autopilot.mavlink_numbers import (
     Severity,
 )
 from asr_autopilot.node import standard_modes
+from asr_autopilot.node.param_stream import ParamStream
 from asr_autopilot.node.streams import Streams
 from asr_autopilot.safety.supervisor import CommandOutcome, Health, Mode, Supervisor
 from asr_autopilot.settings.params import ParamStore, UnknownParamError
@@ -115,6 +116,8 @@ class GcsProtocol:
             MavCmd.DO_REPOSITION: self._reposition,
             MavCmd.NAV_RETURN_TO_LAUNCH: lambda _p: self._select(Mode.RTL),
         }
+        self.param_list = ParamStream(lambda: len(self.params), self._value)
+        """The parameter list being sent (see :mod:`.param_stream`)."""
         self._paused: Mode | None = None
         """The mode a MAV_CMD_DO_PAUSE_CONTINUE pause left for HOLD (resumed by continue)."""
         self._handlers: dict[str, Callable[[Incoming], list[Message]]] = {
@@ -327,7 +330,9 @@ class GcsProtocol:
         return telemetry.param_value(name, value, kind, len(self.params), index)
 
     def _param_list(self, _msg: Incoming) -> list[Message]:
-        return [self._value(i) for i in range(len(self.params))]
+        """PARAM_REQUEST_LIST: streamed by :attr:`param_list`, not sent at once."""
+        self.param_list.request()
+        return []
 
     def _param_read(self, msg: Incoming) -> list[Message]:
         f = msg.fields

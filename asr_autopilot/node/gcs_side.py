@@ -12,6 +12,7 @@ failsafe).
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING
 
@@ -34,6 +35,11 @@ if TYPE_CHECKING:  # only the telemetry layer imports rerun, and only when recor
 FloatArray = npt.NDArray[np.float64]
 
 log = logging.getLogger("asr_autopilot")
+
+#: Shortest wall time between two waits on the GCS link: a flood keeps its socket
+#: readable, and waking for every datagram would spin the loop (the vehicle's messages
+#: still wake it at once, and each wake reads the GCS link too).
+GCS_POLL_S = 0.005
 
 
 class GcsSide:
@@ -60,6 +66,23 @@ class GcsSide:
         self.pilot_system: int | None = None
         """System id of the ground station whose heartbeat is followed (the last heard)."""
         self.refusals = RefusalReporter()
+        self._read_s = -math.inf
+        """Wall time the link was last read."""
+
+    def serve(self) -> None:
+        """Read the link and answer what came (its flood guard decides how much)."""
+        self._read_s = self.wall_clock()
+        for msg in self.link.receive():
+            self.handle(msg)
+
+    def wait_plan(self, now_s: float, timeout_s: float) -> tuple[bool, float]:
+        """Whether the loop's next wait watches this link, and for how long it may
+        wait: not within ``GCS_POLL_S`` of the last read (then until that has passed),
+        and no longer than ``GCS_POLL_S`` while work waits (:attr:`busy`)."""
+        due_s = self._read_s + GCS_POLL_S
+        if now_s < due_s:
+            return False, min(timeout_s, due_s - now_s)
+        return True, min(timeout_s, GCS_POLL_S) if self.busy else timeout_s
 
     def heartbeat_age_s(self, now_s: float) -> float | None:
         """Wall time since a ground station's last HEARTBEAT, s (None: never heard)."""
@@ -99,9 +122,18 @@ class GcsSide:
         return tau
 
     def poll(self, now_s: float) -> None:
-        """The mission transfers' wall-clock duties (retries, timeouts)."""
+        """The wall-clock duties: the mission transfers' (retries, timeouts) and the
+        parameter list being sent."""
         for message in self.missions.poll(now_s):
             self.send(message)
+        for message in self.protocol.param_list.due(now_s):
+            self.send(message)
+
+    @property
+    def busy(self) -> bool:
+        """Work waits that no new message will wake the loop for: a parameter list
+        being sent, or messages queued by the link's flood guard."""
+        return self.protocol.param_list.streaming or self.link.backlog > 0
 
     def send(self, message: Message) -> None:
         """``message`` to the ground station; its events into the recording too."""

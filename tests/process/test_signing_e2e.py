@@ -5,7 +5,6 @@ link is signed end to end with asr-sitl."""
 
 from __future__ import annotations
 
-import socket
 import subprocess
 import sys
 from pathlib import Path
@@ -14,7 +13,6 @@ from asr_autopilot.gcs.groundstation import MODES
 from asr_autopilot.gcs.mission_client import MissionClient
 from asr_autopilot.gcs.mission_files import read_mission, write_mission
 from asr_autopilot.io.links import free_udp_port
-from asr_autopilot.io.mavlink_io import MavlinkEndpoint
 from asr_autopilot.io.mission_store import MissionStore
 from asr_autopilot.io.signing import SigningKey, load_key, secret_from_passphrase
 from tests.harness.missions import mavproxy, px4_style, same
@@ -24,12 +22,16 @@ from tests.harness.stack import Stack, key_file, running_stack
 TRK_PATH = "TRK_PATH"
 
 
-def _autopilot_address(stack: Stack) -> tuple[str, int]:
-    """Where the autopilot's GCS link sends from (and so reads from)."""
+def _spoof(stack: Stack, frames: bytes) -> None:
+    """``frames`` to the autopilot from the ground station's own address.
+
+    The autopilot's udpout GCS socket is connected to the ground station, so only
+    datagrams from its address arrive; on a shared network anyone can forge that source
+    address, and only the signature tells the real ground station from them. Here the
+    ground station's socket itself carries the forger's bytes.
+    """
     stack.gcs.wait_for("HEARTBEAT", 30.0, lambda m: m.src_system == 1)
-    peer = stack.gcs.link.peer
-    assert peer is not None
-    return peer
+    stack.gcs.link.send_raw(frames)
 
 
 def _refusal_texts(stack: Stack, since: int) -> list[str]:
@@ -42,76 +44,28 @@ def test_unsigned_and_wrongly_keyed_messages_change_nothing_and_are_reported(
     key = key_file(tmp_path / "keys")
     with running_stack(tmp_path, ["--duration", "300"], gcs_key=key) as stack:
         gcs = stack.gcs
-        address = _autopilot_address(stack)
+        gcs.wait_for("HEARTBEAT", 30.0, lambda m: m.src_system == 1)  # its address known
         assert gcs.param_set(TRK_PATH, 1) == 1  # the signed ground station is obeyed
-        # An intruder on the same host, sending to the autopilot's GCS socket: arm,
-        # TRACK, a parameter, a mission upload and the thrusters, unsigned, then a
-        # parameter signed with a wrong key, all in one datagram (so one report).
-        intruder = MavlinkEndpoint(f"udpout:{address[0]}:{address[1]}", 255, 190)
-        wrong = MavlinkEndpoint(
-            f"udpout:{address[0]}:{address[1]}",
-            255,
-            191,
-            signing=_key(tmp_path, "not-the-passphrase"),
-        )
+        # An intruder forging the ground station's address: arm, TRACK, a parameter, a
+        # mission upload and the thrusters, unsigned, then a parameter signed with a
+        # wrong key, all in one datagram (so one report).
+        intruder = framer(None)
+        wrong = framer(_key(tmp_path, "not-the-passphrase").secret)
         texts = len(gcs.heard.texts())
-        try:
-            with intruder.batch():
-                intruder.send(
-                    "command_long",
-                    target_system=1,
-                    target_component=1,
-                    command=400,
-                    confirmation=0,
-                    param1=1.0,
-                    param2=0.0,
-                    param3=0.0,
-                    param4=0.0,
-                    param5=0.0,
-                    param6=0.0,
-                    param7=0.0,
-                )
-                intruder.send("set_mode", target_system=1, base_mode=1, custom_mode=MODES["track"])
-                intruder.send(
-                    "param_set",
-                    target_system=1,
-                    target_component=1,
-                    param_id=TRK_PATH.encode(),
-                    param_value=3.0,
-                    param_type=9,
-                )
-                intruder.send(
-                    "mission_count", target_system=1, target_component=1, count=1, mission_type=0
-                )
-                intruder.send(
-                    "rc_channels_override",
-                    target_system=1,
-                    target_component=1,
-                    **{f"chan{i}_raw": 1900 for i in range(1, 9)},
-                )
-            wrong.send(
-                "param_set",
-                target_system=1,
-                target_component=1,
-                param_id=TRK_PATH.encode(),
-                param_value=2.0,
-                param_type=9,
-            )
-            gcs.until(lambda: len(_refusal_texts(stack, texts)) >= 2, 15.0, what="the report")
-            reported = _refusal_texts(stack, texts)
-            # Both senders' frames may fall in one report or in two (5 s apart).
-            if "refused 5 " in reported[0]:
-                gcs.until(lambda: len(_refusal_texts(stack, texts)) >= 4, 15.0, what="report 2")
-                reported = _refusal_texts(stack, texts)
-                assert reported[2] == "gcs: refused 1 unsigned/bad-signed"
-                assert reported[3] == "refused: parameter 1"
-                assert reported[1] == "refused: RC 1, command 2, mission 1, parameter 1"
-            else:
-                assert reported[0] == "gcs: refused 6 unsigned/bad-signed", reported
-                assert reported[1] == "refused: RC 1, command 2, mission 1, parameter 2"
-        finally:
-            intruder.close()
-            wrong.close()
+        frames = [
+            intruder.command_long_encode(1, 1, 400, 0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+            intruder.set_mode_encode(1, 1, MODES["track"]),
+            intruder.param_set_encode(1, 1, TRK_PATH.encode(), 3.0, 9),
+            intruder.mission_count_encode(1, 1, 1, 0),
+            intruder.rc_channels_override_encode(1, 1, *([1900] * 8)),
+        ]
+        unsigned = b"".join(bytes(m.pack(intruder)) for m in frames)
+        forged = bytes(wrong.param_set_encode(1, 1, TRK_PATH.encode(), 2.0, 9).pack(wrong))
+        _spoof(stack, unsigned + forged)
+        gcs.until(lambda: len(_refusal_texts(stack, texts)) >= 2, 15.0, what="the report")
+        reported = _refusal_texts(stack, texts)
+        assert reported[0] == "gcs: refused 6 unsigned/bad-signed", reported
+        assert reported[1] == "refused: RC 1, command 2, mission 1, parameter 2"
         assert gcs.param_get(TRK_PATH) == 1
         assert gcs.heartbeat_state() == (False, MODES["standby"])
         assert MissionClient(gcs.link, system_id=255, target_system=1).download() == []
@@ -127,16 +81,14 @@ def test_a_replayed_parameter_set_is_refused(tmp_path: Path) -> None:
     key = key_file(tmp_path / "keys")
     with running_stack(tmp_path, ["--duration", "300"], gcs_key=key) as stack:
         gcs = stack.gcs
-        address = _autopilot_address(stack)
         # A validly signed PARAM_SET, as a ground station sent it and someone recorded it.
         frame = param_set(framer(secret_from_passphrase(PASSPHRASE), link_id=7), 2.0)
-        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as recorder:
-            recorder.sendto(frame, address)
-            gcs.wait_for("PARAM_VALUE", 10.0, lambda m: m.fields["param_value"] == 2.0, since=0)
-            assert gcs.param_set(TRK_PATH, 0) == 0
-            texts = len(gcs.heard.texts())
-            recorder.sendto(frame, address)  # played back: the same bytes, the same timestamp
-            gcs.until(lambda: len(_refusal_texts(stack, texts)) >= 2, 15.0, what="the report")
+        _spoof(stack, frame)
+        gcs.wait_for("PARAM_VALUE", 10.0, lambda m: m.fields["param_value"] == 2.0, since=0)
+        assert gcs.param_set(TRK_PATH, 0) == 0
+        texts = len(gcs.heard.texts())
+        _spoof(stack, frame)  # played back: the same bytes, the same timestamp
+        gcs.until(lambda: len(_refusal_texts(stack, texts)) >= 2, 15.0, what="the report")
         assert _refusal_texts(stack, texts) == [
             "gcs: refused 1 unsigned/bad-signed",
             "refused: parameter 1",
