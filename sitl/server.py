@@ -212,7 +212,7 @@ class SitlServer:
         self.plant.step(self.overrides.pulses_us(self.channels))
         self.steps += 1
         if self.truth is not None:
-            self.truth.write(self.plant.truth_row())
+            self.truth.write((*self.plant.truth_row(), float(self.overrides.stats.accepted)))
 
     def _pace(self, speed: float, should_stop: Callable[[], bool]) -> None:
         """Wait until wall time reaches simulated time / ``speed``, handling input."""
@@ -301,6 +301,12 @@ class SitlServer:
     def _servo(self, t: float, _state: PlantState) -> list[Message]:
         pulses = dict(zip(self.channels, self.overrides.pulses_us(self.channels), strict=True))
         return [("servo_output_raw", encode.servo_output_raw(t, pulses))]
+
+    @property
+    def truth_columns(self) -> tuple[tuple[str, str], ...]:
+        """The truth file's columns: the plant's, then the overrides accepted so far
+        (when it steps, an override arrived: their rate and gaps, seen by the board)."""
+        return (*self.plant.truth_columns, ("overrides", "-"))
 
     def _truth(self, t: float, state: PlantState) -> list[Message]:
         p = self.profile

@@ -116,6 +116,10 @@ class Node:
         self.missions = Missions(
             mission_path, config.mission, links.gcs_system_id, links.gcs_component_id, self.dt_s
         )
+        # Uploads are measured from home, within the geofence radius ([mission]).
+        self.missions.measure_from(
+            lambda: self.nav.home, lambda: self.supervisor.settings.geofence_radius_m
+        )
         self.references = References(self.guidance, self.missions, self.nav)
         self.protocol = GcsProtocol(
             self.supervisor,
@@ -172,11 +176,6 @@ class Node:
         return self.vehicle_clock.t_s
 
     @property
-    def implausible_stamps(self) -> int:
-        """Vehicle messages dropped for a stamp far ahead that the next did not confirm."""
-        return self.vehicle_clock.implausible_stamps
-
-    @property
     def battery(self) -> BatterySample | None:
         """The board's last battery report."""
         return self.vehicle_side.battery
@@ -200,7 +199,9 @@ class Node:
                 # Spin only in lockstep, where the next frame follows the echo within a
                 # millisecond; in real time spinning would only burn the CPU.
                 spin = SPIN_S if self.vehicle_side.in_lockstep(now) else 0.0
-                wait_any([self.vehicle, self.gcs], timeout, spin_s=spin)
+                watch_gcs, timeout = self.gcs_side.wait_plan(now, timeout)
+                links = [self.vehicle, self.gcs] if watch_gcs else [self.vehicle]
+                wait_any(links, timeout, spin_s=spin)
                 self.drain()
         finally:
             self.shutdown()
@@ -223,8 +224,7 @@ class Node:
                 # The next step's linearisation along this step's plan, while the SITL
                 # (or the board) works towards the next sample.
                 self.chain.prepare()
-            for msg in self.gcs.receive():
-                self.gcs_side.handle(msg)
+            self.gcs_side.serve()
 
     def housekeeping(self, now_s: float) -> float:
         """Wall-clock duties; returns how long the loop may wait before the next one."""
@@ -284,6 +284,9 @@ class Node:
             battery_cells=self.vehicle_side.battery_cells,
             battery_remaining_pct=None if battery is None else battery.remaining_pct,
             fence_clearance_m=self.missions.fence_clearance_m(nav, self.nav.home),
+            thrusters_not_following_s=self.vehicle_side.feedback.not_following_s(
+                t, self.supervisor.armed, self.vehicle_alive(now)
+            ),
         )
 
     def step(self, t_s: float) -> None:

@@ -30,6 +30,7 @@ from asr_autopilot.io.telemetry import Message
 from asr_autopilot.mavlink_numbers import MavCmd, MessageId, Severity
 from asr_autopilot.node.clock import VehicleClock
 from asr_autopilot.node.stream_requests import StreamRequests
+from asr_autopilot.node.thruster_feedback import ThrusterFeedback
 from asr_autopilot.safety.battery import counted_cells
 from asr_autopilot.settings.autopilot import AutopilotConfig
 
@@ -85,6 +86,9 @@ class VehicleSide:
         self.stalled = False
         """The watchdog has taken over since the board was last heard."""
         self._timesync_s = -math.inf
+        self.feedback = ThrusterFeedback(channels, config.controller.vehicle.pwm.neutral_us)
+        """The pulses commanded against those the board reports applying."""
+        self.feedback_tolerance_us = config.failsafe.thruster_tolerance_us
         io = config.vehicle_io
         pressure_type = io.pressure_message.upper()
         self.stream_requests = StreamRequests(
@@ -94,6 +98,7 @@ class VehicleSide:
                 "GPS_RAW_INT": io.position_hz,
                 pressure_type: io.pressure_hz,
                 "SYS_STATUS": io.battery_hz,
+                "SERVO_OUTPUT_RAW": io.servo_hz,
             },
             config.links.stream_request_period_s,
         )
@@ -104,6 +109,7 @@ class VehicleSide:
             pressure_type: lambda m: self.nav.add_pressure(vehicle_messages.pressure(m.fields)),
             "SYS_STATUS": self._on_battery,
             "STATUSTEXT": self._on_board_text,
+            "SERVO_OUTPUT_RAW": self._on_servo_output,
         }
         if recording is not None:  # the SITL's truth, only to log it beside the estimate
             self._handlers["SIM_STATE"] = self._on_sim_state
@@ -159,6 +165,10 @@ class VehicleSide:
             self.target_system, self.channels, command.pulses_us
         )
         self.link.send("rc_channels_override", **fields)
+        self.feedback.commanded(self.vehicle_clock.latest_s, command.pulses_us)
+
+    def _on_servo_output(self, msg: Incoming) -> None:
+        self.feedback.reported(self.vehicle_clock.latest_s, msg.fields, self.feedback_tolerance_us)
 
     def _on_timesync(self, msg: Incoming) -> None:
         tc1, ts1 = int(msg.fields.get("tc1", 0)), int(msg.fields.get("ts1", 0))

@@ -205,6 +205,29 @@ class FailsafeSettings:
     battery_action: str = param(
         "surface", unit="-", doc="action on a battery too low", choices=_ACTION_CHOICES
     )
+    thruster_timeout_s: float = param(
+        1.0,
+        unit="s",
+        doc="the thrusters have not followed the commands (SERVO_OUTPUT_RAW from the board "
+        "disagrees, or has not come, while armed) for this long (0 = off: a board that "
+        "does not report its outputs)",
+        lo=0.0,
+        hi=60.0,
+    )
+    thruster_tolerance_us: int = param(
+        50,
+        unit="us",
+        doc="largest difference between a pulse commanded and the one the board reports",
+        lo=1,
+        hi=1000,
+    )
+    thruster_action: str = param(
+        "surface",
+        unit="-",
+        doc="action when the thrusters do not follow (cleared by a report that follows a "
+        "command moving a jet, or by disarming)",
+        choices=_ACTION_CHOICES,
+    )
     clear_margin: float = param(
         0.1,
         unit="-",
@@ -260,6 +283,10 @@ class Health:
     """How far inside the uploaded fence the robot is, m (negative: how far outside;
     :meth:`asr_autopilot.mission.fence.LocalFence.clearance_m`); None: no fence in
     force, or no home yet to place it."""
+    thrusters_not_following_s: float | None = None
+    """How long the board's reported pulses have not followed the commands (or not come)
+    while armed, s (:class:`asr_autopilot.node.thruster_feedback.ThrusterFeedback`); None:
+    disarmed."""
 
 
 @dataclass(frozen=True)
@@ -392,6 +419,14 @@ def _check_battery(h: Health, s: FailsafeSettings) -> _Verdict:
     return _Verdict.BETWEEN if _Verdict.BETWEEN in verdicts else _Verdict.GOOD
 
 
+def _check_thrusters(h: Health, s: FailsafeSettings) -> _Verdict:
+    """Off at 0; good while disarmed (nothing is asked of the thrusters: disarming
+    clears it); no margin: the time is 0 again as soon as the thrusters follow."""
+    if s.thruster_timeout_s == 0.0 or h.thrusters_not_following_s is None:
+        return _Verdict.GOOD
+    return _upper(h.thrusters_not_following_s, s.thruster_timeout_s, 0.0)
+
+
 def _always_surface(s: FailsafeSettings) -> FailsafeAction:
     return FailsafeAction.SURFACE
 
@@ -427,6 +462,12 @@ _FAILSAFES: tuple[_Failsafe, ...] = (
     ),
     _Failsafe("depth", "depth too deep", _check_depth, lambda s: FailsafeAction(s.depth_action)),
     _Failsafe("battery", "battery low", _check_battery, lambda s: FailsafeAction(s.battery_action)),
+    _Failsafe(
+        "thrusters",
+        "thrusters not following",
+        _check_thrusters,
+        lambda s: FailsafeAction(s.thruster_action),
+    ),
 )
 
 

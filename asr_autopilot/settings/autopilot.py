@@ -149,6 +149,14 @@ class VehicleIoSettings:
     battery_hz: float = param(
         2.0, unit="Hz", doc="SYS_STATUS rate requested from the board", lo=0.1, hi=100.0
     )
+    servo_hz: float = param(
+        5.0,
+        unit="Hz",
+        doc="SERVO_OUTPUT_RAW rate requested from the board (the pulses it applies, "
+        "compared with the commands: failsafe thruster_timeout_s)",
+        lo=0.1,
+        hi=100.0,
+    )
 
 
 @dataclass(frozen=True)

@@ -21,6 +21,8 @@ import time
 from dataclasses import dataclass, field
 from types import TracebackType
 
+from asr_autopilot.io.intake import split_frames
+
 LOCALHOST = "127.0.0.1"
 
 
@@ -35,6 +37,10 @@ class Faults:
     delay_s: float = 0.0
     jitter_s: float = 0.0
     """Uniform extra delay in [0, jitter_s]: datagrams overtake one another (reorder)."""
+    strip_ids: frozenset[int] = frozenset()
+    """MAVLink message ids whose frames are cut out of every datagram (the rest goes on):
+    a link that loses one kind of message, e.g. a board that never gets the overrides.
+    May be changed while the relay runs."""
 
 
 @dataclass
@@ -44,6 +50,8 @@ class Counters:
     duplicated: int = 0
     corrupted: int = 0
     cut: int = 0
+    stripped: int = 0
+    """Frames cut out by ``strip_ids``."""
 
 
 @dataclass(order=True)
@@ -152,6 +160,10 @@ class UdpProxy:
         if rng.random() < faults.drop:
             counters.dropped += 1
             return
+        if faults.strip_ids:
+            data = self._strip(data, faults.strip_ids, counters)
+            if not data:
+                return
         copies = 1
         if rng.random() < faults.duplicate:
             copies = 2
@@ -165,6 +177,17 @@ class UdpProxy:
             self._order += 1
             heapq.heappush(self._pending, _Pending(now + delay, self._order, data, upstream))
         counters.passed += 1
+
+    @staticmethod
+    def _strip(data: bytes, ids: frozenset[int], counters: Counters) -> bytes:
+        """``data`` without its frames of message ``ids`` (unchanged if it is not whole
+        frames)."""
+        frames = split_frames(data)
+        if frames is None:
+            return data
+        kept = [f.data for f in frames if f.msg_id not in ids]
+        counters.stripped += len(frames) - len(kept)
+        return b"".join(kept)
 
     def _release(self, now_s: float) -> None:
         while self._pending and self._pending[0].due_s <= now_s:

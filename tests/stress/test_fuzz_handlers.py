@@ -232,12 +232,29 @@ class Rig:
         self.k += 1
         self.clock.now_s += T
         msgs = sensor_frame(self.t_s, self.k) + list(extra) + timesync(self.t_s)
+        if self.k % 4 == 0:  # 5 Hz, as a board reports the pulses it applies
+            msgs[:0] = self.servo_report()
         if self.k % 20 == 0:
             self.gcs.inbox += wire("HEARTBEAT", gcs_heartbeat(), *GCS)
         self.vehicle.inbox += msgs
         self.node.housekeeping(self.clock())
         self.node.drain()
         self.check()
+
+    def servo_report(self) -> list[Incoming]:
+        """SERVO_OUTPUT_RAW of a board that applies every override it gets (outputs n
+        carry RC channel n, as ArduSub's RCINn passthrough)."""
+        last: dict[str, Any] = next(
+            (f for name, f in reversed(self.vehicle.sent) if name == "rc_channels_override"),
+            {},
+        )
+
+        def pulse(channel: int) -> int:
+            value = int(last.get(f"chan{channel}_raw", 0))
+            return value if 0 < value < 65534 else 1500  # released or left: neutral
+
+        fields = {f"servo{i}_raw": pulse(i) for i in range(1, 17)}
+        return wire("SERVO_OUTPUT_RAW", {**fields, "time_usec": round(self.t_s * 1e6), "port": 0})
 
     def gcs_message(self, msg: Incoming) -> list[tuple[str, dict[str, Any]]]:
         """Hand ``msg`` to the GCS link; what the autopilot answered on it."""
@@ -453,7 +470,7 @@ def test_one_sample_stamped_an_hour_ahead_is_dropped_and_a_confirmed_jump_is_tak
         overrides = r.checked["overrides"]
         jump = Hostile("ATTITUDE", {**_attitude(), "time_boot_ms": round((r.t_s + 3600) * 1e3)})
         r.frame(jump.at(0.0))
-        assert r.node.implausible_stamps == 1 and r.node.nav.counters.time_jumps == 0
+        assert r.node.vehicle_clock.implausible_stamps == 1 and r.node.nav.counters.time_jumps == 0
         for _ in range(40):
             r.frame()
         assert r.checked["overrides"] >= overrides + 41  # every frame's step ran
@@ -465,7 +482,7 @@ def test_one_sample_stamped_an_hour_ahead_is_dropped_and_a_confirmed_jump_is_tak
         r.frame(first + second)
         took_s = time.perf_counter() - start
         assert took_s < 1.0, f"a frame took {took_s:.1f} s"
-        assert r.node.implausible_stamps == 2 and r.node.nav.counters.time_jumps == 1
+        assert r.node.vehicle_clock.implausible_stamps == 2 and r.node.nav.counters.time_jumps == 1
         overrides, sent = r.checked["overrides"], len(r.gcs.sent)
         for _ in range(40):
             r.frame()
