@@ -53,6 +53,7 @@ from typing import Any
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink2
 
+from asr_autopilot.errors import AsrError
 from asr_autopilot.gcs.groundstation import MODES, GroundStation
 from asr_autopilot.guidance.scenarios import SCENARIO_NAMES, make_scenario
 from asr_autopilot.io.links import free_udp_port
@@ -187,7 +188,7 @@ def fly(workdir: Path, flood: tuple[float, float] | None) -> RunFigures:
         gcs.wait_for("HEARTBEAT", 60.0, lambda m: m.src_system == 1)
         index = SCENARIO_NAMES.index(PATH)
         if gcs.param_set("TRK_PATH", index) != index:
-            raise RuntimeError("TRK_PATH refused")
+            raise AsrError("the autopilot refused TRK_PATH")
         gcs.until(lambda: gcs.set_mode("track", 5.0) == 0, 60.0, what="TRACK accepted")
         gcs.until(lambda: gcs.arm(5.0) == 0, 60.0, what="arming accepted")
         gcs.until(lambda: gcs.heartbeat_state() == (True, MODES["track"]), 10.0, what="TRACK")

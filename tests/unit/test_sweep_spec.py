@@ -245,6 +245,7 @@ SHIPPED_RUNS = {
     "adaptive-vs-fixed.toml": 4 * 20 * 3 * 4,
     "adaptive-vs-fixed-sitl.toml": 4 * 20 * 3 * 4,
     "current-envelope.toml": 3 * 6 * 3 * 2,
+    "tune-fixed-q-sitl.toml": 4 * 2,
 }
 
 
@@ -254,4 +255,8 @@ def test_every_shipped_spec_loads_and_plans_its_runs(name: str, runs: int) -> No
     # rule for the output folder once kept all of config/sweeps/ out of the repository).
     spec = load_spec(SHIPPED / name)
     assert len(plan(spec)) == runs
-    assert spec.comparison is not None
+    assert (spec.comparison is not None) != (spec.tune is not None)  # a sweep or a tune
+
+
+def test_the_shipped_specs_are_all_checked() -> None:
+    assert sorted(p.name for p in SHIPPED.glob("*.toml")) == sorted(SHIPPED_RUNS)
