@@ -264,18 +264,34 @@ def _report(spec: SweepSpec, trials: list[Trial], scores: dict[int, float], out:
     return 0
 
 
+def _reference(name: str, found: Path, folder: Path) -> str:
+    """How a file written in ``folder`` names the controller file ``found`` (named
+    ``name`` where it was read): by that name when the search order finds the same file
+    from ``folder`` (a shipped preset: the file then works on any machine), else by its
+    absolute path."""
+    try:
+        if find_config(name, beside=folder).resolve() == found.resolve():
+            return name
+    except AsrError:
+        pass
+    return str(found.resolve())
+
+
 def write_best(spec: SweepSpec, best: Trial, score_: float, base: float, path: Path) -> Path:
     """The autopilot file that flies ``best``; checked by the autopilot's loader."""
     weights = {"q_weights": list(best.q_weights), "r_weights": list(best.r_weights)}
     beside = spec.path.parent
     if spec.runner == "offline":
         controller = find_config(spec.controller, beside=beside)
-        doc: dict[str, Any] = {"controller": str(controller), "mpc": weights}
+        doc: dict[str, Any] = {
+            "controller": _reference(spec.controller, controller, path.parent),
+            "mpc": weights,
+        }
     else:
         source = find_config(spec.autopilot, beside=beside)
         doc = read_toml(source)
-        ref = doc.get("controller", "asr.toml")
-        doc["controller"] = str(find_config(ref, beside=source.parent))
+        ref = str(doc.get("controller", "asr.toml"))
+        doc["controller"] = _reference(ref, find_config(ref, beside=source.parent), path.parent)
         doc["mpc"] = {**doc.get("mpc", {}), **weights}
     header = (
         f"asr-sweep tune {spec.path.name}: trial {best.number}, mean {spec.metric} "

@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 
 from asr_autopilot.errors import ConfigError
+from asr_autopilot.settings.autopilot import load_autopilot
 from asr_autopilot.sweep.plan import plan, resolve
 from asr_autopilot.sweep.spec import load_spec
 
@@ -243,7 +244,7 @@ SHIPPED = Path(__file__).resolve().parents[2] / "config" / "sweeps"
 #: The shipped specs the README gives results of, and how many runs each plans.
 SHIPPED_RUNS = {
     "adaptive-vs-fixed.toml": 4 * 20 * 3 * 4,
-    "adaptive-vs-fixed-sitl.toml": 4 * 20 * 3 * 4,
+    "adaptive-vs-fixed-sitl.toml": 4 * 20 * 3 * 5,
     "current-envelope.toml": 3 * 6 * 3 * 2,
     "tune-fixed-q-sitl.toml": 4 * 2,
 }
@@ -260,3 +261,10 @@ def test_every_shipped_spec_loads_and_plans_its_runs(name: str, runs: int) -> No
 
 def test_the_shipped_specs_are_all_checked() -> None:
     assert sorted(p.name for p in SHIPPED.glob("*.toml")) == sorted(SHIPPED_RUNS)
+
+
+def test_the_shipped_sitl_tune_result_is_the_weights_the_comparison_flies() -> None:
+    tuned = load_autopilot(SHIPPED.parent / "tuned" / "autopilot-sitl-q.toml").controller.mpc
+    variant = load_spec(SHIPPED / "adaptive-vs-fixed-sitl.toml").variants["sitl-tuned"]
+    assert list(tuned.q_weights) == variant["mpc.q_weights"]
+    assert list(tuned.r_weights) == variant["mpc.r_weights"]
