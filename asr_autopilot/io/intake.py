@@ -21,7 +21,7 @@ across datagrams) waits in the same queue whole, for the parser as before; it co
 against the budget by its length.
 
 Cutting frames costs about a microsecond each, and the node waits on the GCS link at
-most every ``GCS_POLL_S`` (see :mod:`asr_autopilot.node.node`), so a flood costs the
+most every ``GCS_POLL_S`` (see :mod:`asr_autopilot.node.gcs_side`), so a flood costs the
 autopilot that much CPU, plus ``messages_per_s`` decodes and their answers.
 """
 
