@@ -6,13 +6,17 @@ cores to decode, let alone answer. So the GCS link does not decode everything th
 arrives. Each datagram is first cut into frames by their headers alone (a few byte
 reads per frame, no CRC), and then:
 
-* a frame identical to one already waiting (everything but its sequence number: a
-  repeated request) is *coalesced*: dropped and counted, the one waiting answers both;
-* HEARTBEATs skip the queue, so the ground station's heartbeat is seen under any load
-  (and its failsafe does not trip because the link was busy);
-* everything else waits in a bounded queue in arrival order and is decoded at most
-  ``messages_per_s`` a second (a token bucket of ``burst`` messages, on the wall
-  clock); what finds the queue full is *shed*: dropped and counted;
+* a frame identical (but for its sequence number) to the newest one still waiting from
+  the same sender with the same message id is *coalesced*: dropped and counted, the
+  one waiting answers both (a repeated request; ARM, DISARM, ARM keeps all three);
+* everything waits in one queue, in arrival order (a signed link refuses a frame older
+  than the last one decoded from its sender, and a frame split across datagrams must
+  be parsed in order), and is decoded at most ``messages_per_s`` a second (a token
+  bucket of ``burst`` messages, on the wall clock); what finds the queue full is
+  *shed*: dropped and counted;
+* HEARTBEATs cost no token and are never shed for a full queue, so the ground station's
+  heartbeat is seen under any load, at most the queue's length behind (2048 at 4000 a
+  second: 0.5 s, where its failsafe waits 5 s);
 * on a signed link an unsigned frame is refused here, as the signature check would
   refuse it, without being decoded (counted as ``unsigned`` by its message type).
 
@@ -72,6 +76,8 @@ class Frame:
     signed: bool = False
     key: bytes = b""
     """What makes two frames the same message (see :func:`frame_key`)."""
+    stream: bytes = b""
+    """Its sender and message id (with the version byte): coalescing is within one."""
 
     @property
     def weight(self) -> int:
@@ -89,6 +95,12 @@ def frame_key(data: bytes, i: int, n: int) -> bytes:
         end = i + n if data[i + 2] & V2_SIGNED else i + n - 2
         return data[i + V2_SEQ_INDEX + 1 : end]
     return data[i + V1_SEQ_INDEX + 1 : i + n - 2]
+
+
+def frame_stream(data: bytes, i: int, key: bytes) -> bytes:
+    """The sender and message id of the frame at ``data[i:]`` whose key is ``key``: the
+    start byte, then system, component and id (5 bytes in MAVLink 2, 3 in MAVLink 1)."""
+    return data[i : i + 1] + key[: 5 if data[i] == STX_V2 else 3]
 
 
 def whole_frames(data: bytes) -> bool:
@@ -121,7 +133,8 @@ def split_frames(data: bytes) -> list[Frame] | None:
             msg_id = data[i + 7] | data[i + 8] << 8 | data[i + 9] << 16
         else:
             n, signed, msg_id = V1_OVERHEAD + data[i + 1], False, data[i + 5]
-        frames.append(Frame(data[i : i + n], msg_id, signed, frame_key(data, i, n)))
+        key = frame_key(data, i, n)
+        frames.append(Frame(data[i : i + n], msg_id, signed, key, frame_stream(data, i, key)))
         i += n
     return frames
 
@@ -161,30 +174,28 @@ class Intake:
         self.refuse_unsigned = refuse_unsigned
         self.stats = IntakeStats()
         self._queue: deque[Frame] = deque()
-        self._waiting: set[bytes] = set()
-        self._heartbeats: list[Frame] = []
-        self._heartbeat_keys: set[bytes] = set()
+        self._newest: dict[bytes, bytes] = {}
+        """Stream -> the key of its newest frame still waiting."""
 
     @property
     def waiting(self) -> int:
         """Entries in the queue now."""
         return len(self._queue)
 
-    def offer(self, data: bytes) -> None:
+    def offer(self, data: bytes) -> bool:
         """One datagram: its frames queued (or coalesced, shed, refused), or the whole
-        datagram queued for the parser if it is not whole frames.
+        datagram queued for the parser if it is not whole frames (then False).
 
         The loop is written out (no :class:`Frame` for a frame that is coalesced): at
         120k frames/s every microsecond here is 12 % of a core.
         """
         if not whole_frames(data):
-            self._enqueue(Frame(data, None), None)
-            return
-        refuse, stats = self.refuse_unsigned, self.stats
-        waiting, heartbeat_keys = self._waiting, self._heartbeat_keys
+            self._enqueue(Frame(data, None), heartbeat=False)
+            return False
+        refuse, stats, newest = self.refuse_unsigned, self.stats, self._newest
         i, end = 0, len(data)
         while i < end:
-            if data[i] == STX_V2:  # frame_key, written out
+            if data[i] == STX_V2:  # frame_key and frame_stream, written out
                 signed = bool(data[i + 2] & V2_SIGNED)
                 n = V2_OVERHEAD + data[i + 1]
                 if signed:
@@ -193,47 +204,51 @@ class Intake:
                 else:
                     key = data[i + 5 : i + n - 2]
                 msg_id = data[i + 7] | data[i + 8] << 8 | data[i + 9] << 16
+                stream = data[i : i + 1] + key[:5]
             else:
                 n, signed, msg_id = V1_OVERHEAD + data[i + 1], False, data[i + 5]
                 key = data[i + 3 : i + n - 2]
+                stream = data[i : i + 1] + key[:3]
             if refuse is not None and not signed:
                 refuse(msg_id)
-            elif key in waiting or key in heartbeat_keys:
+            elif newest.get(stream) == key:
                 stats.coalesced += 1
-            elif msg_id == HEARTBEAT_ID:
-                if len(self._heartbeats) < self.queue_frames:
-                    heartbeat_keys.add(key)
-                    self._heartbeats.append(Frame(data[i : i + n], msg_id, signed, key))
-                else:
-                    stats.shed += 1
             else:
-                self._enqueue(Frame(data[i : i + n], msg_id, signed, key), key)
+                frame = Frame(data[i : i + n], msg_id, signed, key, stream)
+                if self._enqueue(frame, heartbeat=msg_id == HEARTBEAT_ID):
+                    newest[stream] = key
             i += n
+        return True
 
-    def _enqueue(self, frame: Frame, key: bytes | None) -> None:
-        if len(self._queue) >= self.queue_frames:
+    def _enqueue(self, frame: Frame, heartbeat: bool) -> bool:
+        """Queue ``frame``; False if it is shed (a full queue; heartbeats up to twice its
+        length, so a flood of heartbeats from everywhere is bounded too)."""
+        limit = 2 * self.queue_frames if heartbeat else self.queue_frames
+        if len(self._queue) >= limit:
             self.stats.shed += 1
-            return
-        if key is not None:
-            self._waiting.add(key)
+            return False
         self._queue.append(frame)
+        return True
 
     def take(self) -> list[Frame]:
-        """What to decode now: every heartbeat, then queued entries, oldest first, as
-        many as the bucket holds tokens (one a frame)."""
+        """What to decode now, oldest first: queued entries as long as the bucket holds
+        tokens (one a frame; a heartbeat costs none)."""
         now = self.clock()
         self._tokens = min(
             float(self.burst), self._tokens + (now - self._filled_s) * self.messages_per_s
         )
         self._filled_s = now
-        out = self._heartbeats
-        self._heartbeats = []
-        self._heartbeat_keys.clear()
-        queue, waiting = self._queue, self._waiting
-        while queue and self._tokens >= 1.0:
-            entry = queue.popleft()
-            if entry.msg_id is not None:
-                waiting.discard(entry.key)
-            self._tokens -= entry.weight
+        out: list[Frame] = []
+        queue, newest = self._queue, self._newest
+        while queue:
+            entry = queue[0]
+            free = entry.msg_id == HEARTBEAT_ID
+            if not free and self._tokens < 1.0:
+                break
+            queue.popleft()
+            if entry.msg_id is not None and newest.get(entry.stream) == entry.key:
+                del newest[entry.stream]  # nothing later of its stream waits
+            if not free:
+                self._tokens -= entry.weight
             out.append(entry)
         return out

@@ -486,7 +486,7 @@ class MavlinkEndpoint:
         conn = self._conn
         sock = conn.port
         intake = None if conn.broadcast else self._intake  # a peer first, for udpbcast
-        for _ in range(DATAGRAMS_PER_RECEIVE if intake is not None else sys.maxsize):
+        for _ in range(DATAGRAMS_PER_RECEIVE if self._intake is not None else sys.maxsize):
             try:
                 data, addr = sock.recvfrom(UDP_MAX_PACKET_LEN)
             except (BlockingIOError, InterruptedError):
@@ -562,10 +562,11 @@ class MavlinkEndpoint:
                 self.stats.foreign += 1
                 continue
             if intake is not None and addr == self.peer:
-                # The peer's (well-framed) datagrams keep it; what is decoded is the
-                # intake's choice. Anyone else must first send a valid message.
-                intake.offer(data)
-                self._peer_heard = now
+                # The peer's well-framed datagrams keep it (garbage does not); what is
+                # decoded is the intake's choice. Anyone else must first send a valid
+                # message.
+                if intake.offer(data):
+                    self._peer_heard = now
                 continue
             kept: list[Incoming] = []
             if not self._parse_datagram(self._conn.mav, data, kept):

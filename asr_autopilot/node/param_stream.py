@@ -4,8 +4,8 @@ Answering a list request with every value at once, in the loop that drives the j
 let a flood of requests starve the thrusters (issue 20: overrides at 5-7 Hz under 20k
 requests/s). As ArduPilot queues its parameter sending, the values go out at
 ``PARAM_STREAM_HZ`` from the request on; a request while a list is being sent is
-coalesced into it (that list reaches everyone on the link, and the requester gets every
-value all the same).
+coalesced into it: the list goes on, and then round from the first value to where the
+request came, so the requester gets every value (and everyone on the link hears it).
 """
 
 from __future__ import annotations
@@ -25,32 +25,42 @@ class ParamStream:
         """``count()``: how many parameters; ``value(i)``: the PARAM_VALUE of the i-th."""
         self._count = count
         self._value = value
-        self._next: int | None = None
+        self._next = 0
+        """The index of the next value to send."""
+        self._left = 0
+        """Values still to send (0: no list is being sent)."""
         self._started_s: float | None = None
+        self._sent = 0
+        """Values sent since ``_started_s``."""
         self.coalesced = 0
         """Requests that arrived while a list was being sent."""
 
     @property
     def streaming(self) -> bool:
         """A list is being sent."""
-        return self._next is not None
+        return self._left > 0
 
     def request(self) -> None:
-        """A PARAM_REQUEST_LIST: start a list, unless one is being sent."""
-        if self._next is not None:
+        """A PARAM_REQUEST_LIST: a whole list from the next value on (a new list starts
+        at the first value)."""
+        if self._left > 0:
             self.coalesced += 1
-            return
-        self._next, self._started_s = 0, None
+        else:
+            self._next, self._started_s, self._sent = 0, None, 0
+        self._left = self._count()
 
     def due(self, now_s: float) -> list[Message]:
         """The values due at wall time ``now_s`` (the first at once)."""
-        start = self._next
-        if start is None:
+        count = self._count()
+        if self._left <= 0 or count == 0:
+            self._left = 0
             return []
         if self._started_s is None:
             self._started_s = now_s
-        count = self._count()
-        due = 1 + int((now_s - self._started_s) * PARAM_STREAM_HZ)  # the first at once
-        end = min(count, max(start, due))
-        self._next = None if end >= count else end
-        return [self._value(i) for i in range(start, end)]
+        due = 1 + int((now_s - self._started_s) * PARAM_STREAM_HZ) - self._sent
+        n = max(0, min(self._left, due))
+        out = [self._value((self._next + k) % count) for k in range(n)]
+        self._next = (self._next + n) % count
+        self._left -= n
+        self._sent += n
+        return out

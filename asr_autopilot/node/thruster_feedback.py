@@ -89,6 +89,8 @@ class ThrusterFeedback:
 
     def reported(self, t_s: float, fields: Mapping[str, object], tolerance_us: int) -> None:
         """A SERVO_OUTPUT_RAW that arrived at vehicle time ``t_s``."""
+        if fields.get("port", 0) != 0:
+            return  # outputs 17-32 (SERVO_32_ENABLE): not the jets' outputs 1-16
         pulses = reported_pulses(fields, self.channels)
         if pulses is None or not math.isfinite(t_s):
             return

@@ -65,31 +65,40 @@ def test_split_frames_cuts_whole_v1_v2_and_signed_frames_and_refuses_anything_el
     assert split_frames(b"") is None
 
 
-def test_repeats_differing_only_in_sequence_number_coalesce_and_other_payloads_do_not() -> None:
+def test_a_repeat_of_the_newest_waiting_message_of_its_kind_coalesces_and_nothing_else() -> None:
     clock, mav = Clock(), _mav()
     intake = Intake(clock=clock)
     first, again = _list(mav), _list(mav)
     assert first != again  # the sequence number (and so the CRC) differ
-    intake.offer(first + again + _read(mav, 3) + _read(mav, 4) + _read(mav, 3))
-    assert intake.stats.coalesced == 2
-    assert intake.take()[0].data == first
-    assert intake.waiting == 0
+    intake.offer(first + again)
+    assert intake.stats.coalesced == 1
+    # A, B, A (think ARM, DISARM, ARM): the second A is no repeat of the newest, all stay.
+    a, b, a2 = _read(mav, 3), _read(mav, 4), _read(mav, 3)
+    intake.offer(a + b + a2)
+    assert intake.stats.coalesced == 1
+    assert [f.data for f in intake.take()] == [first, a, b, a2]  # in arrival order
     intake.offer(again)  # once taken, the same request waits again
     assert intake.waiting == 1
 
 
-def test_heartbeats_pass_a_spent_budget_and_the_budget_refills_at_its_rate() -> None:
+def test_heartbeats_cost_no_token_keep_their_place_and_are_not_shed_for_a_full_queue() -> None:
     clock, mav = Clock(), _mav()
-    intake = Intake(messages_per_s=1000.0, burst=4, clock=clock)
-    intake.offer(b"".join(_read(mav, i) for i in range(10)))
-    assert len(intake.take()) == 4  # the bucket's depth
-    assert intake.take() == []
+    intake = Intake(messages_per_s=1000.0, burst=4, queue_frames=8, clock=clock)
+    intake.offer(b"".join(_read(mav, i) for i in range(4)))
+    assert len(intake.take()) == 4  # the bucket's depth: spent
     intake.offer(_heartbeat(mav))
-    taken = intake.take()
-    assert [f.msg_id for f in taken] == [0]  # the heartbeat, with no token left
-    clock.now_s += 0.002  # 2 tokens at 1000/s
-    assert len(intake.take()) == 2
+    assert [f.msg_id for f in intake.take()] == [0]  # with no token left
+    reads = [_read(mav, i) for i in range(10, 18)]
+    intake.offer(b"".join(reads))  # the queue is full
+    beat = _heartbeat(_mav(system=254))
+    intake.offer(beat + _read(mav, 99))
+    assert intake.stats.shed == 1  # the request behind it, not the heartbeat
+    clock.now_s += 0.004  # 4 tokens
+    assert [f.data for f in intake.take()] == reads[:4]
+    clock.now_s += 0.004
+    assert [f.data for f in intake.take()] == [*reads[4:], beat]  # its place, then free
     clock.now_s += 1.0  # never more than the depth
+    intake.offer(b"".join(_read(mav, i) for i in range(20, 30)))
     assert len(intake.take()) == 4
 
 

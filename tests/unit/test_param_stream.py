@@ -27,12 +27,12 @@ def test_a_list_goes_out_at_its_rate_every_value_once_in_order() -> None:
     assert got == list(range(10)) and not s.streaming
 
 
-def test_a_request_while_a_list_goes_out_is_coalesced_and_a_later_one_starts_again() -> None:
+def test_a_request_during_a_list_is_coalesced_yet_gets_every_value_a_later_one_restarts() -> None:
     s = _stream(3)
     s.request()
     s.due(0.0)
     s.request()
     assert s.coalesced == 1
-    assert _indices(s.due(1.0)) == [1, 2]
+    assert _indices(s.due(1.0)) == [1, 2, 0]  # on, then round to where it came
     s.request()
     assert _indices(s.due(2.0)) == [0]

@@ -111,3 +111,11 @@ def test_a_jump_of_the_vehicles_time_is_not_silence_and_old_commands_do_not_surv
     fb.reported(0.4, _report(1700, 1700, 1700, 1700), TOL)
     assert fb.mismatches == 1
     assert _tick(fb, 0.4, 0.6) == pytest.approx(0.2)
+
+
+def test_a_report_of_outputs_17_to_32_is_not_the_jets() -> None:
+    fb = ThrusterFeedback(CHANNELS, NEUTRAL)
+    _tick(fb, 0.0, 0.0)
+    fb.commanded(0.0, [1700] * 4)
+    fb.reported(0.1, {**_report(1500, 1500, 1500, 1500), "port": 1}, TOL)  # SERVO_32_ENABLE
+    assert fb.mismatches == 0 and fb.reports == 0
