@@ -9,6 +9,7 @@ SIGINT or SIGTERM): one array per column plus ``units``.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from pathlib import Path
 from typing import TextIO
@@ -75,3 +76,21 @@ class TruthWriter:
             np.savez(self._tmp, **arrays)  # type: ignore[arg-type]
             self._tmp.replace(self.path)
             self._rows = []
+
+
+def override_figures(
+    truth: dict[str, npt.NDArray[np.float64]], t0_s: float, t1_s: float
+) -> tuple[float, float]:
+    """The RC_CHANNELS_OVERRIDEs the SITL accepted in [t0_s, t1_s] of a truth file's
+    columns (:func:`read_truth`; its ``overrides`` column counts them): their rate, Hz,
+    and the longest time without one, s, at the physics rate's resolution. (0, inf)
+    with fewer than two in the window."""
+    t, count = truth["t_s"], truth["overrides"]
+    inside = (t >= t0_s) & (t <= t1_s)
+    ts, cs = t[inside], count[inside]
+    arrivals = ts[1:][np.diff(cs) > 0]
+    if arrivals.size < 2:
+        return 0.0, math.inf
+    rate_hz = float((cs[-1] - cs[0]) / (ts[-1] - ts[0]))
+    edges = np.concatenate(([ts[0]], arrivals, [ts[-1]]))
+    return rate_hz, float(np.max(np.diff(edges)))

@@ -38,7 +38,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import socket
 import subprocess
@@ -59,7 +58,7 @@ from asr_autopilot.guidance.scenarios import SCENARIO_NAMES, make_scenario
 from asr_autopilot.io.links import free_udp_port
 from asr_autopilot.sim.metrics import cross_track_m
 from asr_autopilot.sim.processes import ProcessGroup, cpu_s
-from sitl.truth import read_truth
+from sitl.truth import override_figures, read_truth
 
 #: The flooder's MAVLink system id (a companion computer on the link).
 FLOOD_SYSTEM = 200
@@ -134,18 +133,6 @@ class RunFigures:
     failsafes: list[str]
     sent_per_type_per_s: float = 0.0
     param_values_per_s: float = 0.0
-
-
-def _override_figures(truth: dict[str, np.ndarray], t0: float, t1: float) -> tuple[float, float]:
-    t, count = truth["t_s"], truth["overrides"]
-    inside = (t >= t0) & (t <= t1)
-    ts, cs = t[inside], count[inside]
-    arrivals = ts[1:][np.diff(cs) > 0]
-    if arrivals.size < 2:
-        return 0.0, math.inf
-    rate = float((cs[-1] - cs[0]) / (ts[-1] - ts[0]))
-    edges = np.concatenate(([ts[0]], arrivals, [ts[-1]]))
-    return rate, float(np.max(np.diff(edges)))
 
 
 def fly(workdir: Path, flood: tuple[float, float] | None) -> RunFigures:
@@ -237,7 +224,7 @@ def fly(workdir: Path, flood: tuple[float, float] | None) -> RunFigures:
         gcs.close()
         group.close()
     truth = read_truth(truth_path)
-    rate, gap = _override_figures(truth, t0, t1)
+    rate, gap = override_figures(truth, t0, t1)
     inside = (truth["t_s"] >= t0) & (truth["t_s"] <= t1)
     path = make_scenario(PATH, 0.2, 0.5).trajectory.path
     xte = cross_track_m(path, truth["north_m"][inside], truth["east_m"][inside])

@@ -30,7 +30,8 @@ from pymavlink.dialects.v20 import common as mavlink2
 from asr_autopilot.gcs.groundstation import MODES
 from asr_autopilot.io.links import free_udp_port
 from asr_autopilot.mavlink_numbers import MessageId
-from sitl.truth import read_truth
+from asr_autopilot.sim.processes import cpu_s
+from sitl.truth import override_figures, read_truth
 from tests.harness.stack import Stack, running_stack, truth_xte
 from tests.harness.udp_proxy import Faults
 
@@ -64,16 +65,6 @@ def _failsafes(stack: Stack, since: int) -> list[str]:
     return [t for t in stack.gcs.heard.texts()[since:] if "ailsafe" in t]
 
 
-def _overrides(truth: Path, t0: float, t1: float) -> tuple[float, float]:
-    """RC_CHANNELS_OVERRIDEs the SITL accepted in [t0, t1]: (rate Hz, longest gap s)."""
-    t = read_truth(truth)
-    inside = (t["t_s"] >= t0) & (t["t_s"] <= t1)
-    ts, count = t["t_s"][inside], t["overrides"][inside]
-    arrivals = ts[1:][np.diff(count) > 0]
-    edges = np.concatenate(([ts[0]], arrivals, [ts[-1]]))
-    return float((count[-1] - count[0]) / (ts[-1] - ts[0])), float(np.max(np.diff(edges)))
-
-
 # ------------------------------------------------------------------- the flood
 def test_a_request_flood_on_the_gcs_link_leaves_the_thrusters_at_20_hz(tmp_path: Path) -> None:
     # Real time, as on the board: the thrusters' 20 Hz is what the flood once broke
@@ -97,11 +88,11 @@ def test_a_request_flood_on_the_gcs_link_leaves_the_thrusters_at_20_hz(tmp_path:
         )
         try:
             t0 = _fly_for(stack, 2.0)  # the flood under way
-            cpu0, wall0 = _cpu_s(stack.autopilot.pid), time.monotonic()
+            cpu0, wall0 = cpu_s(stack.autopilot.pid), time.monotonic()
             # The real ground station is still served: a whole parameter list, in the flood.
             table = gcs.param_list(timeout_s=10.0)
             t1 = _fly_until(stack, t0 + FLOOD_S - 3.0)  # before the flood's end
-            cpu_pct = 100.0 * (_cpu_s(stack.autopilot.pid) - cpu0) / (time.monotonic() - wall0)
+            cpu_pct = 100.0 * (cpu_s(stack.autopilot.pid) - cpu0) / (time.monotonic() - wall0)
             out, _ = flood.communicate(timeout=60.0)
         finally:
             if flood.poll() is None:
@@ -110,7 +101,7 @@ def test_a_request_flood_on_the_gcs_link_leaves_the_thrusters_at_20_hz(tmp_path:
         sent_hz = float(json.loads(out)["sent_per_type"]) / FLOOD_S
         failsafes = _failsafes(stack, since)
         still = gcs.heartbeat_state()
-    rate_hz, gap_s = _overrides(stack.truth, t0, t1)
+    rate_hz, gap_s = override_figures(read_truth(stack.truth), t0, t1)
     ts, xte = truth_xte(stack.truth, "rectangle")
     xte_rms_m = float(np.sqrt(np.mean(np.square(xte[(ts >= t0) & (ts <= t1)]))))
     print(
@@ -127,11 +118,6 @@ def test_a_request_flood_on_the_gcs_link_leaves_the_thrusters_at_20_hz(tmp_path:
     assert still == (True, MODES["track"])
     assert len(table) == int(gcs.heard.of("PARAM_VALUE")[-1].fields["param_count"])
     assert xte_rms_m < 0.06  # the clean run: 0.031-0.033 m; the flood once made 0.09-0.12 m
-
-
-def _cpu_s(pid: int) -> float:
-    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 # -------------------------------------------------------- strangers' sensors
