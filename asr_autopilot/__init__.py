@@ -5,4 +5,6 @@ Tracking Control of an Amphibious Spherical Robot Using MPC Approach" (the paper
 equation numbers in docstrings refer to it.
 """
 
-__version__ = "0.1.0"
+from asr_autopilot.version import __version__
+
+__all__ = ["__version__"]

@@ -36,8 +36,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from asr_autopilot.control.allocation import effectiveness_matrix
 from asr_autopilot.errors import DimensionError
+from asr_autopilot.vehicle.thrusters import effectiveness_matrix
 from sitl.settings import SitlConfig
 
 

@@ -9,7 +9,7 @@ Two kinds of file:
   :class:`SensorProfile` (:mod:`asr_autopilot.settings.sensor_profile`: the autopilot
   reads the same file for its sensors' noise).
 
-Every setting carries its unit, meaning and range (:func:`asr_autopilot.settings.schema.param`);
+Every setting carries its unit, meaning and range (:func:`asr_autopilot.schema.param`);
 an unknown key, a wrong type or a value out of range is a
 :class:`~asr_autopilot.errors.ConfigError` naming the file, the key and the range.
 """
@@ -22,21 +22,13 @@ from pathlib import Path
 from typing import Any
 
 from asr_autopilot.errors import ConfigError, SettingError
-from asr_autopilot.settings.config import (
-    VehicleConfig,
-    check_keys,
-    load_vehicle,
-    read_toml,
-    vehicle_file,
-)
-from asr_autopilot.settings.plant import PlantSettings  # re-exported: the SITL's plant
-from asr_autopilot.settings.schema import from_table, param, to_table
-from asr_autopilot.settings.sensor_profile import (  # re-exported: the SITL's profiles
-    SHIPPED_PROFILES,
-    SensorProfile,
-    load_profile,
-    profile_path,
-)
+from asr_autopilot.schema import from_table, param, to_table
+from asr_autopilot.settings.files import check_keys, read_toml
+from asr_autopilot.settings.sensor_profile import SHIPPED_PROFILES, load_profile, profile_path
+from asr_autopilot.settings.vehicle_file import load_vehicle, vehicle_file
+from asr_autopilot.vehicle.config import VehicleConfig
+from asr_autopilot.vehicle.plant import PlantSettings  # re-exported: the SITL's plant
+from asr_autopilot.vehicle.sensors import SensorProfile
 
 __all__ = [
     "SHIPPED_PROFILES",

@@ -32,7 +32,8 @@ from typing import Any
 
 from asr_autopilot.errors import UsageError
 from asr_autopilot.guidance.scenarios import SCENARIO_NAMES
-from asr_autopilot.settings.config import ControllerConfig, load_controller, preset_path, read_toml
+from asr_autopilot.settings.config import ControllerConfig, load_controller, preset_path
+from asr_autopilot.settings.files import read_toml
 from asr_autopilot.sim.compare import compare, standard_variants
 from asr_autopilot.sim.provenance import source_commit
 

@@ -47,6 +47,7 @@ from asr_autopilot.control.chain import ControlChain
 from asr_autopilot.control.mpc import MpcResult
 from asr_autopilot.estimation import NavState
 from asr_autopilot.guidance.targets import Guidance
+from asr_autopilot.node.control_input import control_input
 from asr_autopilot.safety.supervisor import Mode
 from asr_autopilot.settings.autopilot import load_autopilot
 from asr_autopilot.settings.config import config_dir
@@ -91,7 +92,7 @@ def flown(steps: int, path: str) -> tuple[ControlChain, list[MpcResult]]:
         nav = _nav(x)
         target = guidance.target(Mode.TRACK, k * mpc.dt_s, nav)
         assert target is not None
-        result = chain.step(nav, target.window).mpc
+        result = chain.step(control_input(nav), target.window).mpc
         assert result is not None
         results.append(result)
         chain.prepare()

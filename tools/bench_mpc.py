@@ -43,7 +43,6 @@ import numpy as np
 import numpy.typing as npt
 
 from asr_autopilot.control.linearise import rk4
-from asr_autopilot.control.model import ModelParams, discretise, rk4_step
 from asr_autopilot.control.mpc import (
     IncrementalMpc,
     MpcCounters,
@@ -60,6 +59,7 @@ from asr_autopilot.settings.config import (
     load_controller,
     preset_path,
 )
+from asr_autopilot.vehicle.model import ModelParams, discretise, rk4_step
 
 FloatArray = npt.NDArray[np.float64]
 

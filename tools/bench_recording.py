@@ -37,6 +37,7 @@ from asr_autopilot.estimation import NavState
 from asr_autopilot.estimation.navigator import Home
 from asr_autopilot.guidance.targets import Guidance
 from asr_autopilot.io.recording import Recording
+from asr_autopilot.node.control_input import control_input
 from asr_autopilot.safety.supervisor import Mode
 from asr_autopilot.settings.autopilot import AutopilotConfig, load_autopilot
 from asr_autopilot.settings.config import config_dir
@@ -88,7 +89,7 @@ def run(config: AutopilotConfig, path: str, steps: int, rrd: Path | None) -> lis
         nav = _nav(x)
         target = guidance.target(Mode.TRACK, t_s, nav)
         assert target is not None
-        command = chain.step(nav, target.window)
+        command = chain.step(control_input(nav), target.window)
         _ = target.cross_track_m  # NAV_CONTROLLER_OUTPUT's, computed after the override
         if recording is not None:
             recording.truth(nav.north_m, nav.east_m, nav.yaw_rad)  # a SITL's SIM_STATE

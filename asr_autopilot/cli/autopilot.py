@@ -13,7 +13,6 @@ from pathlib import Path
 from types import FrameType
 from typing import TYPE_CHECKING
 
-from asr_autopilot.control.allocation import ThrusterSpec
 from asr_autopilot.errors import AsrError
 from asr_autopilot.exits import unix_tool
 from asr_autopilot.io.atomic import write_text_atomic
@@ -24,6 +23,7 @@ from asr_autopilot.node.node import Node
 from asr_autopilot.settings.autopilot import AutopilotConfig, load_autopilot
 from asr_autopilot.settings.locate import find_config
 from asr_autopilot.settings.param_table import make_store
+from asr_autopilot.vehicle.thrusters import ThrusterSpec
 from asr_autopilot.version import __version__, add_version_option
 
 if TYPE_CHECKING:

@@ -12,9 +12,9 @@ from asr_autopilot.control import kernels
 from asr_autopilot.errors import AsrError, UsageError
 from asr_autopilot.exits import unix_tool
 from asr_autopilot.guidance.scenarios import SCENARIO_NAMES, make_scenario
+from asr_autopilot.schema import to_table
 from asr_autopilot.settings.autopilot import load_flown_controller
 from asr_autopilot.settings.config import preset_path
-from asr_autopilot.settings.schema import to_table
 from asr_autopilot.sim.metrics import format_table
 from asr_autopilot.sim.offline import SimResult, simulate
 from asr_autopilot.version import add_version_option

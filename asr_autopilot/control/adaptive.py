@@ -50,7 +50,7 @@ import numpy as np
 import numpy.typing as npt
 
 from asr_autopilot.errors import DimensionError
-from asr_autopilot.settings.schema import param
+from asr_autopilot.schema import param
 
 FloatArray = npt.NDArray[np.float64]
 

@@ -1,7 +1,8 @@
 """Thruster allocation: tau = L u (eq. 7) for the four water jets, with saturation.
 
-Two halves, as in PX4's control_allocator: :func:`effectiveness_matrix` builds L from
-the vehicle geometry, and :class:`Allocator` turns a wanted wrench into per-jet
+Two halves, as in PX4's control_allocator:
+:func:`asr_autopilot.vehicle.thrusters.effectiveness_matrix` builds L from the vehicle
+geometry, and :class:`Allocator` turns a wanted wrench into per-jet
 thrust inside each jet's limits and reports the part of the wrench it could not
 allocate.
 
@@ -22,7 +23,7 @@ import numpy as np
 import numpy.typing as npt
 
 from asr_autopilot.errors import DimensionError
-from asr_autopilot.settings.schema import param
+from asr_autopilot.vehicle.thrusters import ThrusterSpec, checked_effectiveness
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -32,47 +33,6 @@ _LIMIT_TOL_N = 1e-12
 #: computed on it clamped here, so no product of the pseudo-inverse overflows (NumPy 2.0
 #: warns on an overflowing matmul); the remainder is still against the wrench wanted.
 WRENCH_COMPUTE_MAX = 1e12
-
-
-@dataclass(frozen=True, kw_only=True)
-class ThrusterSpec:
-    """One water-jet thruster: where it sits, where it pushes, how hard, which channel."""
-
-    name: str = param(unit="-", doc="label used in logs and telemetry")
-    channel: int = param(unit="-", doc="RC_CHANNELS_OVERRIDE channel (1-based)", lo=1, hi=18)
-    x_m: float = param(unit="m", doc="position forward of the centre", lo=-1.0, hi=1.0)
-    y_m: float = param(unit="m", doc="position to starboard of the centre", lo=-1.0, hi=1.0)
-    angle_deg: float = param(
-        0.0,
-        unit="deg",
-        doc="thrust direction from forward, clockwise positive",
-        lo=-180.0,
-        hi=180.0,
-    )
-    max_forward_n: float = param(
-        unit="N", doc="largest thrust along the jet direction", lo=0.0, lo_open=True, hi=100.0
-    )
-    max_reverse_n: float = param(
-        unit="N", doc="largest thrust against the jet direction (magnitude)", lo=0.0, hi=100.0
-    )
-    reversed: bool = param(
-        False, unit="-", doc="PWM below neutral pushes forward (wiring or propeller handedness)"
-    )
-
-
-def effectiveness_matrix(thrusters: Sequence[ThrusterSpec]) -> FloatArray:
-    """L of eq. 7: column i maps jet i's thrust (N) to [F_u (N), F_r (N m)].
-
-    A jet at (x, y) pushing along angle a gives F_x = cos a, F_y = sin a per newton and
-    a yaw moment about the down axis N = x F_y - y F_x. Sway (F_y) is outside the
-    3-DOF model (the paper neglects it), so it does not appear in L.
-    """
-    cols = []
-    for t in thrusters:
-        a = np.deg2rad(t.angle_deg)
-        cols.append([np.cos(a), t.x_m * np.sin(a) - t.y_m * np.cos(a)])
-    L: FloatArray = np.array(cols, dtype=np.float64).T
-    return L
 
 
 @dataclass(frozen=True)
@@ -124,10 +84,8 @@ class Allocator:
     """
 
     def __init__(self, thrusters: Sequence[ThrusterSpec]) -> None:
-        if not thrusters:
-            raise DimensionError("at least one thruster is needed")
         self.thrusters = tuple(thrusters)
-        self.L = effectiveness_matrix(self.thrusters)
+        self.L = checked_effectiveness(self.thrusters)
         self.upper_n = np.array([t.max_forward_n for t in self.thrusters])
         self.lower_n = -np.array([t.max_reverse_n for t in self.thrusters])
         self._pinv_cache: dict[bytes, FloatArray | None] = {}
@@ -140,8 +98,6 @@ class Allocator:
         self._n_jets = len(self.thrusters)
         self._all_free = (1 << self._n_jets) - 1
         self._pinv_rows: dict[int, _PinvRows] = {}
-        if np.linalg.matrix_rank(self.L) < 2:
-            raise DimensionError("thruster geometry cannot produce both surge force and yaw moment")
         # All jets free, in jet order, with L's column: the first step from rest.
         self._rest_rows = tuple(
             (p_u, p_r, hi, lo, self._l_u[i], self._l_r[i])

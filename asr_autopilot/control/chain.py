@@ -1,6 +1,8 @@
 """One control step's chain: MPC (+ adaptive Q) -> allocation -> PWM, and neutral.
 
-:class:`ControlChain` turns the estimate and the reference window into thruster pulses
+:class:`ControlChain` turns the robot's state (:class:`ChainInput`, which the node fills
+from the estimate: control never reads the estimator's types) and the reference window
+into thruster pulses
 and says which wrench those pulses really produce (through the integer PWM map and
 the jets' limits), which is what the estimator predicts with. Pulses are always inside
 the PWM map's [min_us, max_us]; neutral is the map's neutral on every jet. Pure.
@@ -15,14 +17,31 @@ import numpy.typing as npt
 
 from asr_autopilot.control.adaptive import AdaptiveSettings
 from asr_autopilot.control.allocation import Allocator
-from asr_autopilot.control.model import SwayModel
 from asr_autopilot.control.mpc import IncrementalMpc, MpcResult, SolveStatus
 from asr_autopilot.control.mpc_settings import MpcSettings
-from asr_autopilot.control.pwm import JetPwm
-from asr_autopilot.estimation import NavState
-from asr_autopilot.settings.config import VehicleConfig
+from asr_autopilot.vehicle.config import VehicleConfig
+from asr_autopilot.vehicle.model import SwayModel, drift_velocity
+from asr_autopilot.vehicle.pwm import JetPwm
 
 FloatArray = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class ChainInput:
+    """The robot's state as the control step needs it."""
+
+    state: FloatArray
+    """The MPC's state [north m, east m, heading rad, surge m/s, yaw rate rad/s] (eq. 8)."""
+    current_m_s: FloatArray
+    """The water current [north, east], m/s."""
+    sway_m_s: float
+    """Sway speed through the water (positive to starboard), m/s."""
+
+    def drift_m_s(self) -> FloatArray:
+        """The current plus the sway, R(psi) [0, v]: [north, east] m/s
+        (:func:`asr_autopilot.vehicle.model.drift_velocity`)."""
+        north, east = float(self.current_m_s[0]), float(self.current_m_s[1])
+        return drift_velocity(float(self.state[2]), north, east, self.sway_m_s)
 
 
 @dataclass(frozen=True)
@@ -94,19 +113,19 @@ class ControlChain:
         self.consecutive_failures = 0
         return self._neutral
 
-    def step(self, nav: NavState, window: FloatArray) -> Command:
-        """The MPC's wrench for ``nav`` and the reference ``window``, as pulses.
+    def step(self, now: ChainInput, window: FloatArray) -> Command:
+        """The MPC's wrench for the state ``now`` and the reference ``window``, as pulses.
 
-        The prediction carries the robot with the estimated current; the sway too, as a
-        state of the MPC's model when it has a sway model, else as a drift held over the
-        horizon (R(psi) [0, v], :meth:`NavState.drift_m_s`).
+        The prediction carries the robot with the current; the sway too, as a state of
+        the MPC's model when it has a sway model, else as a drift held over the horizon
+        (R(psi) [0, v], :meth:`ChainInput.drift_m_s`).
         """
         self._active = True
         if self.sway is None:
-            result = self.mpc.step(nav.mpc_state(), window, current_m_s=nav.drift_m_s())
+            result = self.mpc.step(now.state, window, current_m_s=now.drift_m_s())
         else:
             result = self.mpc.step(
-                nav.mpc_state(), window, current_m_s=nav.current_m_s(), sway_m_s=nav.sway_m_s
+                now.state, window, current_m_s=now.current_m_s, sway_m_s=now.sway_m_s
             )
         if result.status is SolveStatus.SOLVED:
             self.consecutive_failures = 0

@@ -15,148 +15,29 @@ and is checked against it (``tests/unit/test_kernels.py``):
 - :func:`output_errors` and :func:`fill_qp`: eqs. 11-13, the cost and the rows of the QP.
 - :func:`plan_of_solution`: the solved plan's states and wrenches, the next warm start.
 
-Model parameters travel as flat arrays (:func:`model_vector`, :func:`sway_vector`):
-numba compiles plain arrays, not dataclasses.
+The model's own kernels (eq. 8's slopes, its RK4 step and its Jacobian) are in
+:mod:`asr_autopilot.vehicle.kernels`, where an estimator can use them too; model
+parameters travel as the flat arrays made there.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
-from typing import TypeVar, cast
 
-import numba
 import numpy as np
 import numpy.typing as npt
 
-from asr_autopilot.control.model import ModelParams, SwayModel
+from asr_autopilot.vehicle.kernels import compiled, jacobian_into, rk4_into, sway_vector
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
-
-_F = TypeVar("_F", bound=Callable[..., object])
 
 #: Taylor order and largest scaled norm of the hold integral (as linearise.py's series).
 TAYLOR_ORDER = 8
 TAYLOR_NORM = 0.5
 
 
-def _compiled(function: _F) -> _F:
-    """numba's nopython compilation, cached on disk, releasing the GIL."""
-    return cast(_F, numba.njit(cache=True, nogil=True)(function))
-
-
-def model_vector(p: ModelParams) -> FloatArray:
-    """[M_u, M_r, d11, X_u, d22, N_r] of eq. 7, the order the kernels read."""
-    return np.array(
-        [
-            p.mass_surge_kg,
-            p.inertia_yaw_kg_m2,
-            p.damping_surge_lin_n_s_m,
-            p.damping_surge_quad_n_s2_m2,
-            p.damping_yaw_lin_n_m_s,
-            p.damping_yaw_quad_n_m_s2,
-        ]
-    )
-
-
-def sway_vector(sway: SwayModel | None) -> FloatArray:
-    """[k_v, k_u, a, b] of :class:`SwayModel` (zeros without sway: the kernels then use
-    the state's size, 5, to leave it out)."""
-    if sway is None:
-        return np.zeros(4)
-    return np.array(
-        [sway.coupling, sway.surge_coupling, sway.damping_per_s, sway.quad_damping_per_m]
-    )
-
-
-@_compiled
-def _slopes(
-    par: FloatArray, sw: FloatArray, n: int, x: FloatArray, f_u: float, f_r: float, out: FloatArray
-) -> None:
-    """f(x, tau) of eq. 8 (with the sway when n = 6) into ``out``."""
-    theta, u, r = x[2], x[3], x[4]
-    c, s = math.cos(theta), math.sin(theta)
-    out[0] = u * c
-    out[1] = u * s
-    out[2] = r
-    out[3] = (f_u - (par[2] + par[3] * abs(u)) * u) / par[0]
-    out[4] = (f_r - (par[4] + par[5] * abs(r)) * r) / par[1]
-    if n == 6:
-        v = x[5]
-        out[0] -= v * s
-        out[1] += v * c
-        out[3] += sw[1] * v * r
-        out[5] = -sw[0] * u * r - (sw[2] + sw[3] * abs(v)) * v
-
-
-@_compiled
-def _rk4_into(
-    par: FloatArray,
-    sw: FloatArray,
-    x: FloatArray,
-    tau: FloatArray,
-    dt_s: float,
-    k: FloatArray,
-    stage: FloatArray,
-    out: FloatArray,
-) -> None:
-    """One classic RK4 step of eq. 8 from ``x`` with ``tau`` held, into ``out``
-    (``k`` (4, n) and ``stage`` (n) are work space)."""
-    n = x.shape[0]
-    _slopes(par, sw, n, x, tau[0], tau[1], k[0])
-    for i in range(n):
-        stage[i] = x[i] + 0.5 * dt_s * k[0, i]
-    _slopes(par, sw, n, stage, tau[0], tau[1], k[1])
-    for i in range(n):
-        stage[i] = x[i] + 0.5 * dt_s * k[1, i]
-    _slopes(par, sw, n, stage, tau[0], tau[1], k[2])
-    for i in range(n):
-        stage[i] = x[i] + dt_s * k[2, i]
-    _slopes(par, sw, n, stage, tau[0], tau[1], k[3])
-    for i in range(n):
-        out[i] = x[i] + (dt_s / 6.0) * (k[0, i] + 2.0 * k[1, i] + 2.0 * k[2, i] + k[3, i])
-
-
-@_compiled
-def rk4_point(
-    par: FloatArray, sw: FloatArray, x: FloatArray, tau: FloatArray, dt_s: float
-) -> FloatArray:
-    """One classic RK4 step of eq. 8 from ``x`` with ``tau`` held."""
-    n = x.shape[0]
-    out = np.empty(n)
-    _rk4_into(par, sw, x, tau, dt_s, np.empty((4, n)), np.empty(n), out)
-    return out
-
-
-@_compiled
-def _jacobian(par: FloatArray, sw: FloatArray, x: FloatArray, a: FloatArray) -> None:
-    """df/dx of eq. 8 at ``x`` into ``a`` (n x n, zeroed here)."""
-    n = x.shape[0]
-    a[:, :] = 0.0
-    theta, u, r = x[2], x[3], x[4]
-    c, s = math.cos(theta), math.sin(theta)
-    a[0, 2] = -u * s
-    a[0, 3] = c
-    a[1, 2] = u * c
-    a[1, 3] = s
-    a[2, 4] = 1.0
-    a[3, 3] = -(par[2] + 2.0 * par[3] * abs(u)) / par[0]
-    a[4, 4] = -(par[4] + 2.0 * par[5] * abs(r)) / par[1]
-    if n == 6:
-        v = x[5]
-        a[0, 2] -= v * c
-        a[1, 2] -= v * s
-        a[0, 5] = -s
-        a[1, 5] = c
-        a[3, 4] = sw[1] * v
-        a[3, 5] = sw[1] * r
-        a[5, 3] = -sw[0] * r
-        a[5, 4] = -sw[0] * u
-        a[5, 5] = -(sw[2] + 2.0 * sw[3] * abs(v))
-
-
-@_compiled
+@compiled
 def _matmul_into(a: FloatArray, b: FloatArray, out: FloatArray) -> None:
     """out = a @ b for small square matrices (out distinct from a and b)."""
     n = a.shape[0]
@@ -168,7 +49,7 @@ def _matmul_into(a: FloatArray, b: FloatArray, out: FloatArray) -> None:
             out[i, j] = acc
 
 
-@_compiled
+@compiled
 def _sparse_matmul_into(a: FloatArray, b: FloatArray, out: FloatArray) -> None:
     """out = a @ b skipping a's zeros: the Jacobian has 7 (14 with sway) of 25 (36)."""
     n = a.shape[0]
@@ -181,7 +62,7 @@ def _sparse_matmul_into(a: FloatArray, b: FloatArray, out: FloatArray) -> None:
                     out[i, j] += a_im * b[m, j]
 
 
-@_compiled
+@compiled
 def _squarings(a_t: FloatArray) -> int:
     """Halvings that bring A T's infinity norm to TAYLOR_NORM or below."""
     n = a_t.shape[0]
@@ -196,7 +77,7 @@ def _squarings(a_t: FloatArray) -> int:
     return max(0, math.ceil(math.log2(norm / TAYLOR_NORM)))
 
 
-@_compiled
+@compiled
 def _identity_plus(m: FloatArray, divisor: float, out: FloatArray) -> None:
     """out = I + m / divisor."""
     n = m.shape[0]
@@ -207,7 +88,7 @@ def _identity_plus(m: FloatArray, divisor: float, out: FloatArray) -> None:
         out[i, i] += 1.0
 
 
-@_compiled
+@compiled
 def _hold_integral(a_t: FloatArray, dt_s: float, out: FloatArray, work: FloatArray) -> None:
     """Psi = int_0^T exp(A s) ds given A T, into ``out``: linearise.hold_integral_batch
     on one matrix (Horner form of T sum_k (A T)^k / (k+1)!, scaled and squared).
@@ -231,7 +112,7 @@ def _hold_integral(a_t: FloatArray, dt_s: float, out: FloatArray, work: FloatArr
         a_t *= 2.0
 
 
-@_compiled
+@compiled
 def linearise_points(
     par: FloatArray, sw: FloatArray, states: FloatArray, taus: FloatArray, dt_s: float
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -253,7 +134,7 @@ def linearise_points(
     x_next = np.empty(n)
     for p in range(n_pts):
         x = states[p]
-        _jacobian(par, sw, x, a_c)
+        jacobian_into(par, sw, x, a_c)
         for i in range(n):
             for j in range(n):
                 a_t[i, j] = a_c[i, j] * dt_s
@@ -263,7 +144,7 @@ def linearise_points(
             A_d[p, i, i] += 1.0
             B_d[p, i, 0] = psi[i, 3] / par[0]
             B_d[p, i, 1] = psi[i, 4] / par[1]
-        _rk4_into(par, sw, x, taus[p], dt_s, slopes, stage, x_next)
+        rk4_into(par, sw, x, taus[p], dt_s, slopes, stage, x_next)
         for i in range(n):
             acc = x_next[i] - B_d[p, i, 0] * taus[p, 0] - B_d[p, i, 1] * taus[p, 1]
             for j in range(n):
@@ -272,7 +153,7 @@ def linearise_points(
     return A_d, B_d, c_d
 
 
-@_compiled
+@compiled
 def theta_along(A: FloatArray, B: FloatArray, horizon: int, moves: int) -> FloatArray:
     """Theta of eq. 10 (Np n, Nc 2) through x(j+1) = A_j x(j) + B_j tau(j) + c_j.
 
@@ -302,7 +183,7 @@ def theta_along(A: FloatArray, B: FloatArray, horizon: int, moves: int) -> Float
     return theta
 
 
-@_compiled
+@compiled
 def free_along(
     A: FloatArray,
     B: FloatArray,
@@ -328,7 +209,7 @@ def free_along(
     return out
 
 
-@_compiled
+@compiled
 def output_errors(
     theta: FloatArray, x_free: FloatArray, reference: FloatArray, out_idx: IntArray
 ) -> tuple[FloatArray, FloatArray]:
@@ -346,7 +227,7 @@ def output_errors(
     return theta_out, err
 
 
-@_compiled
+@compiled
 def fill_qp(
     theta: FloatArray,
     x_free: FloatArray,
@@ -391,7 +272,7 @@ def fill_qp(
         gl[lo] = speed_min_bar[i] - free
 
 
-@_compiled
+@compiled
 def plan_of_solution(
     z: FloatArray, x_free: FloatArray, theta: FloatArray, tau0: FloatArray, warm: FloatArray
 ) -> tuple[FloatArray, FloatArray]:

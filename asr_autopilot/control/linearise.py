@@ -22,7 +22,7 @@ import math
 import numpy as np
 import numpy.typing as npt
 
-from asr_autopilot.control.model import (
+from asr_autopilot.vehicle.model import (
     JACOBIAN_PATTERN_A,
     JACOBIAN_PATTERN_B,
     N_INPUT,

@@ -53,7 +53,7 @@ a longer horizon honest through turns, where cos and sin of a heading held for 1
 are far from the heading the robot will have. With no previous plan (the first step,
 after a failure) it falls back to the current state.
 
-Sway: given a :class:`~asr_autopilot.control.model.SwayModel`, the prediction carries a sixth
+Sway: given a :class:`~asr_autopilot.vehicle.model.SwayModel`, the prediction carries a sixth
 state, the sway speed v (last, so indices 0-4 keep their meaning), with the Coriolis
 coupling eq. 8 drops; the cost and the limits still act on eqs. 8-9's five states.
 
@@ -76,16 +76,17 @@ from asr_autopilot.angles import wrap_pi
 from asr_autopilot.control import kernels
 from asr_autopilot.control.adaptive import AdaptiveSettings, adaptive_weights
 from asr_autopilot.control.linearise import state_size
-from asr_autopilot.control.model import (
+from asr_autopilot.control.mpc_settings import MpcSettings
+from asr_autopilot.control.qp import INF, DaqpBackend, OsqpBackend, QpBackend, QpOutcome
+from asr_autopilot.errors import DimensionError
+from asr_autopilot.vehicle import kernels as model_kernels
+from asr_autopilot.vehicle.model import (
     N_INPUT,
     N_STATE,
     ModelParams,
     StateIndex,
     SwayModel,
 )
-from asr_autopilot.control.mpc_settings import MpcSettings
-from asr_autopilot.control.qp import INF, DaqpBackend, OsqpBackend, QpBackend, QpOutcome
-from asr_autopilot.errors import DimensionError
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -275,8 +276,8 @@ class IncrementalMpc:
         self.speed_min = np.array([s.surge_min_m_s, -s.yaw_rate_max_rad_s])
 
         self._steps_t = np.arange(1, self.np_ + 1, dtype=np.float64) * s.dt_s
-        self._par = kernels.model_vector(model)
-        self._sw = kernels.sway_vector(sway)
+        self._par = model_kernels.model_vector(model)
+        self._sw = model_kernels.sway_vector(sway)
         self._out_idx64 = self.out_idx.astype(np.int64)
         self._tau_bounds = np.empty((2, N_INPUT))
         kernels.warm_up()

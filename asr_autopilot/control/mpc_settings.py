@@ -12,7 +12,7 @@ import enum
 from dataclasses import dataclass
 
 from asr_autopilot.errors import SettingError
-from asr_autopilot.settings.schema import param
+from asr_autopilot.schema import param
 
 
 class Output(str, enum.Enum):

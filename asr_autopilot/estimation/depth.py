@@ -38,7 +38,7 @@ from asr_autopilot.estimation.measurements import (
     UpdateResult,
     chi2_quantile,
 )
-from asr_autopilot.settings.schema import param
+from asr_autopilot.schema import param
 
 #: Standard gravity, m/s^2.
 GRAVITY_M_S2 = 9.80665

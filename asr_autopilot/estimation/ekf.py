@@ -32,7 +32,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from asr_autopilot.angles import wrap_pi
-from asr_autopilot.control.model import N_INPUT, ModelParams, dynamics, jacobians
 from asr_autopilot.errors import DimensionError
 from asr_autopilot.estimation.measurements import (
     ACCEPTED,
@@ -52,6 +51,7 @@ from asr_autopilot.estimation.measurements import (
     position_innovation,
 )
 from asr_autopilot.estimation.settings import EkfSettings
+from asr_autopilot.vehicle.model import N_INPUT, ModelParams, drift_velocity, dynamics, jacobians
 
 _I = EkfIndex
 _MODEL = slice(0, 5)  # [n, e, psi, u, r]: the model's state, eq. 8
@@ -98,9 +98,8 @@ class NavState:
     def drift_m_s(self) -> FloatArray:
         """Ground velocity the 3-DOF model does not have, [north, east] m/s: the current
         plus the sway R(psi) [0, v] (what the MPC's prediction carries the robot with)."""
-        c, s = math.cos(self.yaw_rad), math.sin(self.yaw_rad)
-        return np.array(
-            [self.current_north_m_s - self.sway_m_s * s, self.current_east_m_s + self.sway_m_s * c]
+        return drift_velocity(
+            self.yaw_rad, self.current_north_m_s, self.current_east_m_s, self.sway_m_s
         )
 
 

@@ -24,7 +24,6 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from asr_autopilot.control.model import ModelParams
 from asr_autopilot.estimation import (
     REJECTED_GATE,
     DepthFilter,
@@ -37,8 +36,9 @@ from asr_autopilot.estimation import (
     heading_from_mag,
 )
 from asr_autopilot.estimation.samples import AttitudeSample, FixSample, ImuSample, PressureSample
+from asr_autopilot.estimation.settings import HomeSettings, VehicleIoSettings
 from asr_autopilot.geodesy import geodetic_to_ned, ned_to_geodetic
-from asr_autopilot.settings.autopilot import HomeSettings, VehicleIoSettings
+from asr_autopilot.vehicle.model import ModelParams
 
 FloatArray = npt.NDArray[np.float64]
 

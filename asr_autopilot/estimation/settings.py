@@ -1,6 +1,12 @@
-"""Settings of the navigation EKF: process noise, initial covariance, gates, convergence.
+"""Settings of the navigation: the EKF's, what the vehicle's messages mean, and home.
 
-Each setting is declared with :func:`asr_autopilot.settings.schema.param` (unit, range, meaning);
+:class:`EkfSettings` (process noise, initial covariance, gates, convergence),
+:class:`VehicleIoSettings` (which pressure message is depth,
+where the heading comes from, the rates asked of the board) and
+:class:`HomeSettings` (where home is taken) are read by the estimator and the
+navigator beside it; the loaders in :mod:`asr_autopilot.settings` only fill them in.
+
+Each setting is declared with :func:`asr_autopilot.schema.param` (unit, range, meaning);
 the process noises are the spectral densities of the white noises of the model in
 :mod:`asr_autopilot.estimation.ekf`.
 
@@ -23,10 +29,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from asr_autopilot.control.model import SwayModel
 from asr_autopilot.errors import SettingError
 from asr_autopilot.estimation.measurements import N_EKF_STATE, EkfIndex, FloatArray
-from asr_autopilot.settings.schema import param
+from asr_autopilot.schema import param
+from asr_autopilot.vehicle.model import SwayModel
 
 _I = EkfIndex
 
@@ -229,3 +235,102 @@ class EkfSettings:
         q[[_I.CURRENT_NORTH, _I.CURRENT_EAST]] = self.current_random_walk_m_s_rths
         out: FloatArray = np.diag(q * q)
         return out
+
+
+PRESSURE_MESSAGES = ("scaled_pressure", "scaled_pressure2", "scaled_pressure3")
+"""The SCALED_PRESSURE instances a depth sensor can arrive in (ArduSub: an external
+Bar30 on the second barometer bus arrives as SCALED_PRESSURE2)."""
+
+
+@dataclass(frozen=True)
+class VehicleIoSettings:
+    """What the autopilot reads from the I/O board and asks it to send."""
+
+    pressure_message: str = param(
+        "scaled_pressure",
+        unit="-",
+        doc="which SCALED_PRESSURE instance carries the depth sensor",
+        choices=PRESSURE_MESSAGES,
+    )
+    heading_source: str = param(
+        "attitude",
+        unit="-",
+        doc="heading from the board's ATTITUDE yaw, or from the SCALED_IMU magnetometer",
+        choices=("attitude", "mag"),
+    )
+    min_fix_type: int = param(
+        3, unit="-", doc="GPS_RAW_INT fix_type a position fix needs (3 = 3D)", lo=2, hi=8
+    )
+    late_sample_s: float = param(
+        0.1,
+        unit="s",
+        doc="a sample older than the estimate by up to this is fused as if current; "
+        "older ones are dropped",
+        lo=0.0,
+        hi=1.0,
+    )
+    fix_reset_count: int = param(
+        10,
+        unit="fixes",
+        doc="consecutive position fixes the EKF's gate rejects before the position is "
+        "reset to the fix (the estimate, not the fixes, has gone astray)",
+        lo=1,
+        hi=10000,
+    )
+    turn_reset_count: int = param(
+        25,
+        unit="samples",
+        doc="consecutive heading or gyro samples the EKF's gate rejects before the heading "
+        "and yaw rate are reset to the sensors (0.5 s of a 50 Hz stream)",
+        lo=1,
+        hi=10000,
+    )
+    imu_hz: float = param(
+        50.0, unit="Hz", doc="SCALED_IMU rate requested from the board", lo=1.0, hi=1000.0
+    )
+    attitude_hz: float = param(
+        50.0, unit="Hz", doc="ATTITUDE rate requested from the board", lo=1.0, hi=1000.0
+    )
+    position_hz: float = param(
+        10.0, unit="Hz", doc="GPS_RAW_INT rate requested from the board", lo=0.1, hi=100.0
+    )
+    pressure_hz: float = param(
+        10.0, unit="Hz", doc="SCALED_PRESSURE rate requested from the board", lo=0.1, hi=100.0
+    )
+    battery_hz: float = param(
+        2.0, unit="Hz", doc="SYS_STATUS rate requested from the board", lo=0.1, hi=100.0
+    )
+    servo_hz: float = param(
+        5.0,
+        unit="Hz",
+        doc="SERVO_OUTPUT_RAW rate requested from the board (the pulses it applies, "
+        "compared with the commands: failsafe thruster_timeout_s)",
+        lo=0.1,
+        hi=100.0,
+    )
+
+
+@dataclass(frozen=True)
+class HomeSettings:
+    """Where the local NED origin is."""
+
+    source: str = param(
+        "fix",
+        unit="-",
+        doc="fix: where the first fix_count fixes put the robot at the first (a line "
+        "through them, or their mean when it did not move); config: lat_deg/lon_deg below",
+        choices=("fix", "config"),
+    )
+    lat_deg: float = param(0.0, unit="deg", doc="home latitude (source = config)", lo=-90, hi=90)
+    lon_deg: float = param(0.0, unit="deg", doc="home longitude (source = config)", lo=-180, hi=180)
+    fix_count: int = param(
+        10, unit="fixes", doc="fixes home is fitted to (source = fix)", lo=1, hi=1000
+    )
+    alt_m: float = param(
+        0.0,
+        unit="m",
+        doc="altitude (AMSL) of the water surface at home, either source; default the "
+        "sensor profile's home_alt_m (GLOBAL_POSITION_INT.alt = alt_m - depth)",
+        lo=-1e3,
+        hi=1e4,
+    )

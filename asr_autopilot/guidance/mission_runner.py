@@ -62,7 +62,7 @@ from asr_autopilot.mission.commands import (
     Speed,
     Waypoint,
 )
-from asr_autopilot.settings.schema import param
+from asr_autopilot.schema import param
 
 FloatArray = npt.NDArray[np.float64]
 

@@ -20,10 +20,9 @@ import numpy.typing as npt
 from asr_autopilot.angles import wrap_pi
 from asr_autopilot.estimation import NavState
 from asr_autopilot.guidance.scenarios import make_scenario
+from asr_autopilot.guidance.settings import GuidanceSettings, TrackSettings
 from asr_autopilot.guidance.trajectory import Path, ReferenceTrajectory
 from asr_autopilot.safety.supervisor import Mode
-from asr_autopilot.settings.autopilot import TrackSettings
-from asr_autopilot.settings.config import GuidanceSettings
 
 FloatArray = npt.NDArray[np.float64]
 

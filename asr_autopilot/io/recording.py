@@ -81,7 +81,7 @@ from asr_autopilot.io.atomic import write_text_atomic
 from asr_autopilot.io.rrd_file import finalize_rrd, finalizing, keep_unfinished, open_marker
 from asr_autopilot.mission.commands import LoiterTime, MissionCommandT, Waypoint
 from asr_autopilot.safety.supervisor import Decision
-from asr_autopilot.settings.config import VehicleConfig
+from asr_autopilot.vehicle.config import VehicleConfig
 from asr_autopilot.version import DISTRIBUTION, __version__
 
 logger = logging.getLogger(__name__)

@@ -43,6 +43,7 @@ from asr_autopilot.io.systemd import SystemdNotifier
 from asr_autopilot.io.telemetry import Message
 from asr_autopilot.mavlink_numbers import MavResult, MavState
 from asr_autopilot.node.clock import VehicleClock
+from asr_autopilot.node.control_input import control_input
 from asr_autopilot.node.cpu_load import CpuLoad
 from asr_autopilot.node.gcs import GcsProtocol
 from asr_autopilot.node.gcs_side import GcsSide
@@ -305,7 +306,7 @@ class Node:
         if decision.control_allowed and decision.mode is Mode.MANUAL:
             command = self.chain.wrench(self.gcs_side.manual_wrench())
         elif decision.control_allowed and self.target is not None:
-            command = self.chain.step(nav, self.target.window)
+            command = self.chain.step(control_input(nav), self.target.window)
         else:
             command = self.chain.neutral()
         self.command = command

@@ -29,8 +29,8 @@ from asr_autopilot.node import standard_modes
 from asr_autopilot.node.missions import Missions
 from asr_autopilot.node.streams import Streams
 from asr_autopilot.safety.supervisor import Decision, Supervisor
-from asr_autopilot.settings.config import VehicleConfig
 from asr_autopilot.settings.params import ParamStore
+from asr_autopilot.vehicle.config import VehicleConfig
 
 if TYPE_CHECKING:  # only the telemetry layer imports rerun, and only when recording
     from asr_autopilot.io.recording import Recording

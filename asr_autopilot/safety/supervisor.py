@@ -54,7 +54,7 @@ from asr_autopilot.mavlink_numbers import (
     ModeFlag,
     Severity,
 )
-from asr_autopilot.settings.schema import param
+from asr_autopilot.schema import param
 
 #: Longest STATUSTEXT text MAVLink carries in one message.
 

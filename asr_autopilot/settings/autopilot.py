@@ -20,23 +20,16 @@ from typing import Any
 
 from asr_autopilot.errors import ConfigError
 from asr_autopilot.estimation import DepthFilterSettings, EkfSettings
+from asr_autopilot.estimation.settings import HomeSettings, VehicleIoSettings
 from asr_autopilot.guidance.mission_runner import MissionSettings
-from asr_autopilot.guidance.scenarios import SCENARIO_NAMES
+from asr_autopilot.guidance.settings import TrackSettings
 from asr_autopilot.safety.supervisor import FailsafeSettings
-from asr_autopilot.settings.config import (
-    ControllerConfig,
-    check_keys,
-    load_controller,
-    read_toml,
-    with_settings,
-)
+from asr_autopilot.schema import from_table, param
+from asr_autopilot.settings.config import ControllerConfig, load_controller, with_settings
+from asr_autopilot.settings.files import check_keys, read_toml
 from asr_autopilot.settings.locate import find_config
-from asr_autopilot.settings.schema import from_table, param
-from asr_autopilot.settings.sensor_profile import SensorProfile, load_profile
-
-PRESSURE_MESSAGES = ("scaled_pressure", "scaled_pressure2", "scaled_pressure3")
-"""The SCALED_PRESSURE instances a depth sensor can arrive in (ArduSub: an external
-Bar30 on the second barometer bus arrives as SCALED_PRESSURE2)."""
+from asr_autopilot.settings.sensor_profile import load_profile
+from asr_autopilot.vehicle.sensors import SensorProfile
 
 
 @dataclass(frozen=True)
@@ -92,74 +85,6 @@ class LinkSettings:
 
 
 @dataclass(frozen=True)
-class VehicleIoSettings:
-    """What the autopilot reads from the I/O board and asks it to send."""
-
-    pressure_message: str = param(
-        "scaled_pressure",
-        unit="-",
-        doc="which SCALED_PRESSURE instance carries the depth sensor",
-        choices=PRESSURE_MESSAGES,
-    )
-    heading_source: str = param(
-        "attitude",
-        unit="-",
-        doc="heading from the board's ATTITUDE yaw, or from the SCALED_IMU magnetometer",
-        choices=("attitude", "mag"),
-    )
-    min_fix_type: int = param(
-        3, unit="-", doc="GPS_RAW_INT fix_type a position fix needs (3 = 3D)", lo=2, hi=8
-    )
-    late_sample_s: float = param(
-        0.1,
-        unit="s",
-        doc="a sample older than the estimate by up to this is fused as if current; "
-        "older ones are dropped",
-        lo=0.0,
-        hi=1.0,
-    )
-    fix_reset_count: int = param(
-        10,
-        unit="fixes",
-        doc="consecutive position fixes the EKF's gate rejects before the position is "
-        "reset to the fix (the estimate, not the fixes, has gone astray)",
-        lo=1,
-        hi=10000,
-    )
-    turn_reset_count: int = param(
-        25,
-        unit="samples",
-        doc="consecutive heading or gyro samples the EKF's gate rejects before the heading "
-        "and yaw rate are reset to the sensors (0.5 s of a 50 Hz stream)",
-        lo=1,
-        hi=10000,
-    )
-    imu_hz: float = param(
-        50.0, unit="Hz", doc="SCALED_IMU rate requested from the board", lo=1.0, hi=1000.0
-    )
-    attitude_hz: float = param(
-        50.0, unit="Hz", doc="ATTITUDE rate requested from the board", lo=1.0, hi=1000.0
-    )
-    position_hz: float = param(
-        10.0, unit="Hz", doc="GPS_RAW_INT rate requested from the board", lo=0.1, hi=100.0
-    )
-    pressure_hz: float = param(
-        10.0, unit="Hz", doc="SCALED_PRESSURE rate requested from the board", lo=0.1, hi=100.0
-    )
-    battery_hz: float = param(
-        2.0, unit="Hz", doc="SYS_STATUS rate requested from the board", lo=0.1, hi=100.0
-    )
-    servo_hz: float = param(
-        5.0,
-        unit="Hz",
-        doc="SERVO_OUTPUT_RAW rate requested from the board (the pulses it applies, "
-        "compared with the commands: failsafe thruster_timeout_s)",
-        lo=0.1,
-        hi=100.0,
-    )
-
-
-@dataclass(frozen=True)
 class TelemetrySettings:
     """Default rates of the ground-station streams, on vehicle time (0 = off).
 
@@ -188,44 +113,6 @@ class TelemetrySettings:
     )
     extended_sys_state_hz: float = param(
         1.0, unit="Hz", doc="EXTENDED_SYS_STATE (under way while armed)", lo=0.0, hi=100.0
-    )
-
-
-@dataclass(frozen=True)
-class TrackSettings:
-    """The built-in trajectory of mode TRACK (parameter TRK_PATH)."""
-
-    path: str = param(
-        "line-y3",
-        unit="-",
-        doc="which of the paper's trajectories TRACK follows, about home",
-        choices=SCENARIO_NAMES,
-    )
-
-
-@dataclass(frozen=True)
-class HomeSettings:
-    """Where the local NED origin is."""
-
-    source: str = param(
-        "fix",
-        unit="-",
-        doc="fix: where the first fix_count fixes put the robot at the first (a line "
-        "through them, or their mean when it did not move); config: lat_deg/lon_deg below",
-        choices=("fix", "config"),
-    )
-    lat_deg: float = param(0.0, unit="deg", doc="home latitude (source = config)", lo=-90, hi=90)
-    lon_deg: float = param(0.0, unit="deg", doc="home longitude (source = config)", lo=-180, hi=180)
-    fix_count: int = param(
-        10, unit="fixes", doc="fixes home is fitted to (source = fix)", lo=1, hi=1000
-    )
-    alt_m: float = param(
-        0.0,
-        unit="m",
-        doc="altitude (AMSL) of the water surface at home, either source; default the "
-        "sensor profile's home_alt_m (GLOBAL_POSITION_INT.alt = alt_m - depth)",
-        lo=-1e3,
-        hi=1e4,
     )
 
 

@@ -10,9 +10,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from asr_autopilot.guidance.settings import GuidanceSettings, TrackSettings
 from asr_autopilot.safety.supervisor import FailsafeSettings
-from asr_autopilot.settings.autopilot import AutopilotConfig, TrackSettings
-from asr_autopilot.settings.config import GuidanceSettings
+from asr_autopilot.settings.autopilot import AutopilotConfig
 from asr_autopilot.settings.params import (
     DEFAULT_REFS,
     DEFAULT_SECTIONS,

@@ -3,7 +3,7 @@
 A :class:`ParamSpec` maps one MAVLink parameter (``param_id``, at most 16 characters)
 onto one field, or one element of a tuple field, of a frozen settings dataclass held
 under a *section* key ("mpc", "adaptive", "ekf", "failsafe", ...). Unit, meaning and
-range are read from the field's :func:`asr_autopilot.settings.schema.param` metadata, never
+range are read from the field's :func:`asr_autopilot.schema.param` metadata, never
 repeated here. :class:`ParamStore` holds the settings in force, validates every set
 (range, kind, and the dataclass's own cross-field checks), tells listeners about
 accepted changes and persists the non-default values as JSON, written atomically.

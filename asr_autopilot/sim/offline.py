@@ -15,11 +15,11 @@ import numpy as np
 import numpy.typing as npt
 
 from asr_autopilot.control.allocation import Allocator
-from asr_autopilot.control.model import ModelParams, rk4_step
 from asr_autopilot.control.mpc import IncrementalMpc, SolveStatus
 from asr_autopilot.guidance.scenarios import Scenario
 from asr_autopilot.settings.config import ControllerConfig
 from asr_autopilot.sim.metrics import RunLog, compute_metrics
+from asr_autopilot.vehicle.model import ModelParams, rk4_step
 
 FloatArray = npt.NDArray[np.float64]
 

@@ -13,8 +13,8 @@ from typing import Any
 import numpy as np
 
 from asr_autopilot.errors import ConfigError
+from asr_autopilot.schema import from_table
 from asr_autopilot.settings.config import CONTROLLER_TABLES
-from asr_autopilot.settings.schema import from_table
 from asr_autopilot.sweep.spec import (
     MAX_RUNS,
     Draw,

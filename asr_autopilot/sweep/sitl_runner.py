@@ -25,9 +25,10 @@ import numpy as np
 
 from asr_autopilot.io.truth_file import read_truth
 from asr_autopilot.settings.autopilot import AutopilotConfig, load_autopilot
-from asr_autopilot.settings.config import read_toml, vehicle_file
+from asr_autopilot.settings.files import read_toml
 from asr_autopilot.settings.locate import find_config
 from asr_autopilot.settings.toml_write import toml_text
+from asr_autopilot.settings.vehicle_file import vehicle_file
 from asr_autopilot.sim.figures import metrics, track_of
 from asr_autopilot.sim.flight import FlightSetup, fly
 from asr_autopilot.sim.waypoint_missions import SCENARIOS, WaypointMission, reference_path

@@ -37,17 +37,11 @@ from typing import Any
 from asr_autopilot.errors import ConfigError
 from asr_autopilot.gcs.mission_files import MissionFileError
 from asr_autopilot.guidance.scenarios import SCENARIO_NAMES
+from asr_autopilot.schema import from_table, to_table
 from asr_autopilot.settings.autopilot import load_autopilot
-from asr_autopilot.settings.config import (
-    CONTROLLER_TABLES,
-    ControllerConfig,
-    check_keys,
-    load_controller,
-    read_toml,
-)
+from asr_autopilot.settings.config import CONTROLLER_TABLES, ControllerConfig, load_controller
+from asr_autopilot.settings.files import check_keys, read_toml
 from asr_autopilot.settings.locate import find_config
-from asr_autopilot.settings.plant import PlantSettings
-from asr_autopilot.settings.schema import from_table, to_table
 from asr_autopilot.settings.sensor_profile import SHIPPED_PROFILES
 from asr_autopilot.sweep.columns import (
     MAIN_METRIC,
@@ -56,6 +50,7 @@ from asr_autopilot.sweep.columns import (
     fixed_columns,
     value_text,
 )
+from asr_autopilot.vehicle.plant import PlantSettings
 
 RUNNERS = ("offline", "sitl")
 

@@ -35,7 +35,7 @@ from asr_autopilot.errors import AsrError
 from asr_autopilot.exits import missing_extra
 from asr_autopilot.io.atomic import write_text_atomic
 from asr_autopilot.settings.autopilot import load_autopilot
-from asr_autopilot.settings.config import read_toml
+from asr_autopilot.settings.files import read_toml
 from asr_autopilot.settings.locate import find_config
 from asr_autopilot.settings.toml_write import toml_text
 from asr_autopilot.sweep.columns import OK, STATUS

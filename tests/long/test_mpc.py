@@ -10,11 +10,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from asr_autopilot.control.linearise import rk4
-from asr_autopilot.control.model import SwayModel, rk4_step
 from asr_autopilot.control.mpc import IncrementalMpc, SolveStatus
 from asr_autopilot.guidance.scenarios import make_scenario
 from asr_autopilot.settings.autopilot import load_autopilot
 from asr_autopilot.settings.config import config_dir
+from asr_autopilot.vehicle.model import SwayModel, rk4_step
 from tests.unit.test_mpc import (
     MODEL,
     PAPER,

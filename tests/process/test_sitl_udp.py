@@ -18,9 +18,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from asr_autopilot.control.allocation import effectiveness_matrix
-from asr_autopilot.control.model import ModelParams
 from asr_autopilot.settings.config import config_dir
+from asr_autopilot.vehicle.model import ModelParams
+from asr_autopilot.vehicle.thrusters import effectiveness_matrix
 from sitl.client import Received, SitlClient, override_fields
 from sitl.settings import load_profile, load_sitl
 from sitl.truth import read_truth

@@ -35,13 +35,14 @@ import numpy as np
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
+from asr_autopilot.estimation.settings import HomeSettings
 from asr_autopilot.io.links import Link
 from asr_autopilot.io.mavlink_io import Incoming, MavlinkEndpoint
 from asr_autopilot.mavlink_numbers import MavCmd, MavFrame, MissionCommand
 from asr_autopilot.mission.items import MissionItem, check_mission, item_fields
 from asr_autopilot.node.node import Node
 from asr_autopilot.safety.supervisor import Mode
-from asr_autopilot.settings.autopilot import AutopilotConfig, HomeSettings, load_autopilot
+from asr_autopilot.settings.autopilot import AutopilotConfig, load_autopilot
 from asr_autopilot.settings.config import config_dir
 from asr_autopilot.settings.param_table import make_store
 from asr_autopilot.settings.params import ParamStore, as_float32

@@ -17,9 +17,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from asr_autopilot.control.allocation import Allocator, ThrusterSpec, effectiveness_matrix
+from asr_autopilot.control.allocation import Allocator
 from asr_autopilot.errors import DimensionError
-from asr_autopilot.settings.config import load_vehicle
+from asr_autopilot.settings.vehicle_file import load_vehicle
+from asr_autopilot.vehicle.thrusters import ThrusterSpec, effectiveness_matrix
 
 FloatArray = npt.NDArray[np.float64]
 

@@ -1,10 +1,12 @@
 """The package map of DESIGN.md, checked on the imports of every module.
 
 Pure packages (control, estimation, guidance, mission, safety) import no I/O layer, no
-clock and no MAVLink or Rerun library, and guidance not even the wire items or the MAVLink
-numbers (it flies typed commands); sitl/ shares only settings, the PWM map, the
-allocation and the I/O layer with the autopilot; only io/ imports pymavlink or rerun;
-no module imports itself round a cycle; node/ holds wiring, no class over 300 lines.
+clock, no settings loader and no MAVLink or Rerun library, and guidance not even the wire
+items or the MAVLink numbers (it flies typed commands). The folders stand on floors and
+an import between folders only runs down a floor. sitl/ shares with the autopilot only
+the vehicle floor, part of the I/O layer, the file loaders and the leaves, counted over
+everything its imports import in turn. Only io/ imports pymavlink or rerun; no module
+imports itself round a cycle; node/ holds wiring, no class over 300 lines.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ NOT_IN_PURE = (
     "asr_autopilot.gcs",
     "asr_autopilot.sim",
     "asr_autopilot.sweep",
+    "asr_autopilot.settings",
     "pymavlink",
     "rerun",
     "socket",
@@ -41,13 +44,33 @@ LEAVES = (
     "asr_autopilot.mavlink_numbers",
     "asr_autopilot.version",
     "asr_autopilot.exits",
+    "asr_autopilot.schema",
 )
-#: What sitl/ may use of asr_autopilot besides the leaves.
-SITL_ALLOWED = (
-    "asr_autopilot.settings",
-    "asr_autopilot.control.pwm",
-    "asr_autopilot.control.allocation",
+#: The floors of the package's folders, lowest first. A module imports a module of
+#: another folder only on a lower floor; folders on one floor never import each other
+#: (control and estimation meet only in vehicle/).
+FLOORS: tuple[tuple[str, ...], ...] = (
+    ("vehicle",),
+    ("control", "estimation", "mission", "safety"),
+    ("guidance",),
+    ("io",),
+    ("settings",),
+    ("node", "gcs"),
+    ("sim",),
+    ("sweep",),
+    ("cli",),
+)
+#: What sitl/ may load of asr_autopilot besides the leaves, directly or through what
+#: its imports import: the vehicle, the I/O it speaks and the loaders of its files.
+SITL_CLOSURE_ALLOWED = (
+    "asr_autopilot",  # the package's own __init__, loaded for any submodule
+    "asr_autopilot.vehicle",
     "asr_autopilot.io",
+    "asr_autopilot.settings",  # its __init__ only; the loaders are named below
+    "asr_autopilot.settings.locate",
+    "asr_autopilot.settings.files",
+    "asr_autopilot.settings.vehicle_file",
+    "asr_autopilot.settings.sensor_profile",
 )
 NODE_CLASS_MAX_LINES = 300
 
@@ -98,12 +121,85 @@ def test_pure_packages_import_no_io_clock_or_mavlink(package: str) -> None:
         assert not bad, f"{path.relative_to(ROOT)} imports {bad}"
 
 
-def test_sitl_imports_only_settings_pwm_allocation_and_io() -> None:
-    allowed = SITL_ALLOWED + LEAVES
-    for path in sources("sitl"):
-        used = {n for n in imports_of(path) if n.startswith("asr_autopilot.")}
-        bad = sorted(n for n in used if not within(n, allowed))
-        assert not bad, f"{path.relative_to(ROOT)} imports {bad}"
+def loaded_by(name: str, modules: dict[str, Path]) -> set[str]:
+    """The project modules importing ``name`` loads: its imports, theirs, and so on,
+    with every package's ``__init__`` on the way."""
+    seen: set[str] = set()
+    todo = [name]
+    while todo:
+        current = todo.pop()
+        if current in seen:
+            continue
+        seen.add(current)
+        for dep in imports_of(modules[current]):
+            parts = dep.split(".")
+            todo.extend(
+                ".".join(parts[:i])
+                for i in range(1, len(parts) + 1)
+                if ".".join(parts[:i]) in modules
+            )
+    return seen - {name}
+
+
+def test_the_sitl_loads_only_the_vehicle_the_io_the_file_loaders_and_leaves() -> None:
+    modules = project_modules()
+    for name in sorted(n for n in modules if n.startswith("sitl")):
+        used = {n for n in loaded_by(name, modules) if not n.startswith("sitl")}
+        # an exact name for the package __init__s, a prefix for the folders they open
+        bad = sorted(
+            n
+            for n in used
+            if not within(n, LEAVES)
+            and n not in SITL_CLOSURE_ALLOWED
+            and not within(n, ("asr_autopilot.vehicle", "asr_autopilot.io"))
+        )
+        assert not bad, f"{name} loads {bad}"
+
+
+def test_the_sitl_closure_rule_catches_a_controller_import() -> None:
+    """The rule above counts what imports import: io/'s telemetry module imports the
+    estimator's types, so a SITL that loaded it would be refused."""
+    modules = project_modules()
+    assert "asr_autopilot.io.telemetry" in modules
+    loaded = loaded_by("asr_autopilot.io.telemetry", modules)
+    assert any(within(n, ("asr_autopilot.estimation",)) for n in loaded), loaded
+
+
+def folder_of(name: str) -> str | None:
+    """The folder of asr_autopilot a module stands in; None for a top-level leaf."""
+    parts = name.split(".")
+    if parts[0] != "asr_autopilot" or len(parts) < 3:
+        return None
+    return parts[1]
+
+
+def floor_of(folder: str) -> int:
+    for floor, folders in enumerate(FLOORS):
+        if folder in folders:
+            return floor
+    raise AssertionError(f"asr_autopilot/{folder}/ stands on no floor: add it to FLOORS")
+
+
+def test_every_folder_stands_on_a_floor() -> None:
+    folders = sorted(p.name for p in PACKAGE.iterdir() if (p / "__init__.py").exists())
+    listed = sorted(f for floor in FLOORS for f in floor)
+    assert folders == listed, (folders, listed)
+
+
+def test_no_import_runs_up_a_floor_or_across_one() -> None:
+    modules = project_modules()
+    bad: list[str] = []
+    for name, path in sorted(modules.items()):
+        mine = folder_of(name)
+        if mine is None:
+            continue
+        for dep in sorted(imports_of(path)):
+            theirs = folder_of(dep)
+            if theirs is None or theirs == mine or dep not in modules:
+                continue
+            if floor_of(theirs) >= floor_of(mine):
+                bad.append(f"{name} ({mine}, floor {floor_of(mine)}) -> {dep} ({theirs})")
+    assert not bad, "\n".join(bad)
 
 
 def test_the_autopilot_never_imports_sitl() -> None:

@@ -14,22 +14,17 @@ import numpy as np
 import pytest
 
 from asr_autopilot.control.adaptive import AdaptiveSettings
-from asr_autopilot.control.allocation import ThrusterSpec
-from asr_autopilot.control.model import ModelParams
 from asr_autopilot.control.mpc_settings import MpcSettings
-from asr_autopilot.control.pwm import PwmMap
 from asr_autopilot.errors import ConfigError, SettingError
-from asr_autopilot.settings.config import (
-    ControllerConfig,
-    GuidanceSettings,
-    SimSettings,
-    config_dir,
-    load_controller,
-    load_vehicle,
-    preset_path,
-)
+from asr_autopilot.guidance.settings import GuidanceSettings
+from asr_autopilot.schema import describe_range, from_table, to_table
+from asr_autopilot.settings.config import ControllerConfig, config_dir, load_controller, preset_path
 from asr_autopilot.settings.locate import CONFIG_DIR_ENV
-from asr_autopilot.settings.schema import describe_range, from_table, to_table
+from asr_autopilot.settings.vehicle_file import load_vehicle
+from asr_autopilot.vehicle.model import ModelParams
+from asr_autopilot.vehicle.plant import SimSettings
+from asr_autopilot.vehicle.pwm import PwmMap
+from asr_autopilot.vehicle.thrusters import ThrusterSpec
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"
 VEHICLE_TOML = (CONFIG / "vehicle.toml").read_text(encoding="utf-8")

@@ -1,7 +1,7 @@
 """Tests of asr_autopilot.estimation: the navigation EKF and the depth filter.
 
 Given / when / then, on virtual time: each test integrates its own truth trajectory with
-the paper's model (asr_autopilot.control.model.rk4_step) plus a current added to the
+the paper's model (asr_autopilot.vehicle.model.rk4_step) plus a current added to the
 kinematics, under a time-varying commanded wrench, and feeds the filter a simulated
 sensor stream at the pool profile's rates and noise (gyro and heading at 50 Hz, a
 position fix at 10 Hz). The truth is disturbed by a random force of the spectral
@@ -21,7 +21,6 @@ import numpy.typing as npt
 import pytest
 
 from asr_autopilot.angles import wrap_pi
-from asr_autopilot.control.model import ModelParams, rk4_step
 from asr_autopilot.errors import ConfigError, DimensionError, SettingError
 from asr_autopilot.estimation import (
     ACCEPTED,
@@ -43,7 +42,8 @@ from asr_autopilot.estimation import (
     predict_state,
 )
 from asr_autopilot.estimation.depth import GRAVITY_M_S2
-from asr_autopilot.settings.schema import from_table
+from asr_autopilot.schema import from_table
+from asr_autopilot.vehicle.model import ModelParams, rk4_step
 
 FloatArray = npt.NDArray[np.float64]
 

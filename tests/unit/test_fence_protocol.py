@@ -333,18 +333,14 @@ def test_the_node_tells_the_failsafe_where_the_robot_is_against_the_fence() -> N
 
 def test_go_here_is_refused_outside_the_fence_or_the_radius_nan_or_before_home() -> None:
     # the node's check of a MAV_CMD_DO_REPOSITION point (References.place)
-    from asr_autopilot.control.model import ModelParams  # noqa: PLC0415
     from asr_autopilot.estimation import DepthFilterSettings, EkfSettings  # noqa: PLC0415
     from asr_autopilot.estimation.navigator import Navigator  # noqa: PLC0415
+    from asr_autopilot.estimation.settings import HomeSettings, VehicleIoSettings  # noqa: PLC0415
     from asr_autopilot.geodesy import ned_to_geodetic  # noqa: PLC0415
+    from asr_autopilot.guidance.settings import GuidanceSettings, TrackSettings  # noqa: PLC0415
     from asr_autopilot.guidance.targets import Guidance  # noqa: PLC0415
     from asr_autopilot.node.references import References  # noqa: PLC0415
-    from asr_autopilot.settings.autopilot import (  # noqa: PLC0415
-        HomeSettings,
-        TrackSettings,
-        VehicleIoSettings,
-    )
-    from asr_autopilot.settings.config import GuidanceSettings  # noqa: PLC0415
+    from asr_autopilot.vehicle.model import ModelParams  # noqa: PLC0415
 
     missions = Missions(None, MissionSettings(), 1, 1, 0.05)
     nav = Navigator(

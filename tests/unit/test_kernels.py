@@ -16,14 +16,15 @@ import scipy.linalg
 from asr_autopilot.control import kernels
 from asr_autopilot.control.adaptive import AdaptiveSettings
 from asr_autopilot.control.linearise import jacobians, linearise_along, rk4
-from asr_autopilot.control.model import ModelParams, SwayModel
 from asr_autopilot.control.mpc import IncrementalMpc, SolveStatus
 from asr_autopilot.settings.autopilot import load_autopilot
 from asr_autopilot.settings.config import config_dir, load_controller, preset_path
+from asr_autopilot.vehicle import kernels as vehicle_kernels
+from asr_autopilot.vehicle.model import ModelParams, SwayModel
 
 MODEL = ModelParams()
 SWAY = SwayModel(coupling=1.1, surge_coupling=0.9, damping_per_s=0.36, quad_damping_per_m=1.6)
-PAR = kernels.model_vector(MODEL)
+PAR = vehicle_kernels.model_vector(MODEL)
 
 
 def _points(
@@ -49,7 +50,7 @@ def test_linearise_points_is_linearise_along(sway: bool, seed: int) -> None:
     rng = np.random.default_rng(seed)
     model_sway = SWAY if sway else None
     x, tau = _points(rng, 30, sway)
-    A, B, c = kernels.linearise_points(PAR, kernels.sway_vector(model_sway), x, tau, 0.05)
+    A, B, c = kernels.linearise_points(PAR, vehicle_kernels.sway_vector(model_sway), x, tau, 0.05)
     A_ref, B_ref, c_ref = linearise_along(MODEL, model_sway, x, tau, 0.05)
     assert np.abs(A - A_ref).max() < 1e-14, f"seed {seed}"
     assert np.abs(B - B_ref).max() < 1e-14, f"seed {seed}"
@@ -64,7 +65,7 @@ def test_the_hold_integral_is_exact_where_it_is_scaled_and_squared(sway: bool) -
     seed = 6
     rng = np.random.default_rng(seed)
     model_sway = SWAY if sway else None
-    sw = kernels.sway_vector(model_sway)
+    sw = vehicle_kernels.sway_vector(model_sway)
     x, tau = _points(rng, 20, sway, speed_scale=40.0)
     A, B, _ = kernels.linearise_points(PAR, sw, x, tau, 0.05)
     A_c, B_c = jacobians(MODEL, model_sway, x)
@@ -87,7 +88,9 @@ def test_rk4_point_is_the_batched_rk4(sway: bool) -> None:
     x, tau = _points(rng, 10, sway)
     ref = rk4(MODEL, model_sway, x, tau, 0.05)
     for i in range(10):
-        got = kernels.rk4_point(PAR, kernels.sway_vector(model_sway), x[i], tau[i], 0.05)
+        got = vehicle_kernels.rk4_point(
+            PAR, vehicle_kernels.sway_vector(model_sway), x[i], tau[i], 0.05
+        )
         assert np.abs(got - ref[i]).max() < 1e-14
 
 

@@ -15,7 +15,7 @@ from asr_autopilot.control.linearise import (
     linearise_along,
     rk4,
 )
-from asr_autopilot.control.model import ModelParams, SwayModel, discretise
+from asr_autopilot.vehicle.model import ModelParams, SwayModel, discretise
 
 MODEL = ModelParams()
 SWAY = SwayModel(coupling=1.1, surge_coupling=0.9, damping_per_s=0.36, quad_damping_per_m=1.6)

@@ -13,7 +13,8 @@ import scipy.linalg
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from asr_autopilot.control.model import (
+from asr_autopilot.errors import DimensionError
+from asr_autopilot.vehicle.model import (
     JACOBIAN_PATTERN_A,
     JACOBIAN_PATTERN_B,
     N_INPUT,
@@ -26,7 +27,6 @@ from asr_autopilot.control.model import (
     jacobians,
     rk4_step,
 )
-from asr_autopilot.errors import DimensionError
 
 FloatArray = npt.NDArray[np.float64]
 

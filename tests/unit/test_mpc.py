@@ -19,12 +19,12 @@ from hypothesis import strategies as st
 
 from asr_autopilot.control.adaptive import AdaptiveSettings, adaptive_weights
 from asr_autopilot.control.linearise import rk4
-from asr_autopilot.control.model import N_STATE, ModelParams, SwayModel, discretise, rk4_step
 from asr_autopilot.control.mpc import IncrementalMpc, MpcResult, SolveStatus
 from asr_autopilot.control.mpc_settings import MpcSettings
 from asr_autopilot.errors import DimensionError, SettingError
 from asr_autopilot.settings.autopilot import load_autopilot
 from asr_autopilot.settings.config import config_dir
+from asr_autopilot.vehicle.model import N_STATE, ModelParams, SwayModel, discretise, rk4_step
 
 FloatArray = npt.NDArray[np.float64]
 

@@ -18,7 +18,6 @@ import pytest
 import scipy.linalg
 
 from asr_autopilot.control.linearise import jacobians, rk4
-from asr_autopilot.control.model import N_STATE, ModelParams, SwayModel, discretise
 from asr_autopilot.control.mpc import (
     IncrementalMpc,
     MpcResult,
@@ -28,6 +27,7 @@ from asr_autopilot.control.mpc import (
 from asr_autopilot.control.mpc_settings import MpcSettings
 from asr_autopilot.settings.autopilot import load_autopilot
 from asr_autopilot.settings.config import config_dir, load_controller, preset_path
+from asr_autopilot.vehicle.model import N_STATE, ModelParams, SwayModel, discretise
 
 FloatArray = npt.NDArray[np.float64]
 Models = list[tuple[FloatArray, FloatArray, FloatArray]]

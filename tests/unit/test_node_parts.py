@@ -13,28 +13,25 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from asr_autopilot.control.chain import ControlChain
-from asr_autopilot.control.model import SwayModel
 from asr_autopilot.control.mpc import IncrementalMpc
 from asr_autopilot.errors import ConfigError
 from asr_autopilot.estimation import DepthFilterSettings, EkfSettings, NavState
 from asr_autopilot.estimation.navigator import Navigator
 from asr_autopilot.estimation.samples import AttitudeSample, BatterySample, FixSample
+from asr_autopilot.estimation.settings import HomeSettings, VehicleIoSettings
 from asr_autopilot.geodesy import geodetic_to_ned, ned_to_geodetic
 from asr_autopilot.guidance.scenarios import make_scenario
+from asr_autopilot.guidance.settings import TrackSettings
 from asr_autopilot.guidance.targets import Guidance, crabbed
 from asr_autopilot.guidance.trajectory import ReferenceTrajectory
 from asr_autopilot.io import vehicle_messages
+from asr_autopilot.node.control_input import control_input
 from asr_autopilot.node.stream_requests import StreamRequests
 from asr_autopilot.node.streams import Streams
 from asr_autopilot.safety.supervisor import Mode
-from asr_autopilot.settings.autopilot import (
-    HomeSettings,
-    TelemetrySettings,
-    TrackSettings,
-    VehicleIoSettings,
-    load_autopilot,
-)
+from asr_autopilot.settings.autopilot import TelemetrySettings, load_autopilot
 from asr_autopilot.settings.config import config_dir, load_controller, preset_path
+from asr_autopilot.vehicle.model import SwayModel
 
 CONTROLLER = load_controller(preset_path("asr"))
 HOME = (39.96, 116.30)
@@ -330,7 +327,7 @@ def test_pulses_always_stay_inside_the_pwm_range(
         current_east_m_s=-0.05,
     )
     for _ in range(3):
-        cmd = chain.step(nav, window)
+        cmd = chain.step(control_input(nav), window)
         assert all(pwm.min_us <= p <= pwm.max_us for p in cmd.pulses_us)
         # and the wrench it reports is exactly what the PWM map gives for those pulses
         thrust = pwm.pwm_to_thrust(cmd.pulses_us, *limits, [j.reversed for j in jets])
@@ -354,7 +351,7 @@ def test_the_chains_float_path_gives_the_reference_pulses_and_wrench(
     vehicle = dataclasses.replace(vehicle, thrusters=jets)
     chain = ControlChain(vehicle, CONTROLLER.mpc, CONTROLLER.adaptive)
     window = np.tile([1.0, -1.0, 0.0, 0.2, 0.0], (CONTROLLER.mpc.prediction_horizon, 1))
-    result = chain.step(_nav(surge_m_s=0.1), window).mpc
+    result = chain.step(control_input(_nav(surge_m_s=0.1)), window).mpc
     assert result is not None
     # when its wrench is replaced by 1500 seeded ones: producible, saturating on either
     # axis or both, huge, tiny and non-finite

@@ -14,6 +14,7 @@ import pytest
 from asr_autopilot.control.chain import Command, ControlChain
 from asr_autopilot.estimation.navigator import Navigator
 from asr_autopilot.estimation.samples import BatterySample
+from asr_autopilot.estimation.settings import HomeSettings
 from asr_autopilot.guidance.targets import Target
 from asr_autopilot.io.telemetry import Message
 from asr_autopilot.mavlink_numbers import (
@@ -27,7 +28,7 @@ from asr_autopilot.node.missions import Missions
 from asr_autopilot.node.reports import Reports
 from asr_autopilot.node.streams import Streams
 from asr_autopilot.safety.supervisor import Decision, FailsafeAction, Mode, Supervisor
-from asr_autopilot.settings.autopilot import AutopilotConfig, HomeSettings, load_autopilot
+from asr_autopilot.settings.autopilot import AutopilotConfig, load_autopilot
 from asr_autopilot.settings.config import config_dir
 from asr_autopilot.settings.param_table import make_store
 

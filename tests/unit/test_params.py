@@ -16,6 +16,7 @@ from asr_autopilot.control.adaptive import AdaptiveSettings
 from asr_autopilot.control.mpc_settings import MpcSettings
 from asr_autopilot.estimation.settings import EkfSettings
 from asr_autopilot.mavlink_numbers import ParamType
+from asr_autopilot.schema import param
 from asr_autopilot.settings.params import (
     DEFAULT_SPECS,
     STATUSTEXT_MAX_LEN,
@@ -27,7 +28,6 @@ from asr_autopilot.settings.params import (
     as_float32,
     specs_for,
 )
-from asr_autopilot.settings.schema import param
 
 SECTIONS = {"mpc": MpcSettings, "adaptive": AdaptiveSettings, "ekf": EkfSettings}
 

@@ -1,4 +1,4 @@
-"""Tests of asr_autopilot.control.pwm: thrust <-> integer PWM pulse widths of the jets' ESCs."""
+"""Tests of asr_autopilot.vehicle.pwm: thrust <-> integer PWM pulse widths of the jets' ESCs."""
 
 from __future__ import annotations
 
@@ -11,9 +11,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from asr_autopilot.control.pwm import PwmMap
 from asr_autopilot.errors import SettingError
-from asr_autopilot.settings.config import load_vehicle
+from asr_autopilot.settings.vehicle_file import load_vehicle
+from asr_autopilot.vehicle.pwm import PwmMap
 
 FloatArray = npt.NDArray[np.float64]
 

@@ -22,7 +22,8 @@ from asr_autopilot.io.rrd_file import (
     open_marker,
     rrd_tail,
 )
-from asr_autopilot.settings.config import config_dir, load_vehicle
+from asr_autopilot.settings.config import config_dir
+from asr_autopilot.settings.vehicle_file import load_vehicle
 
 
 def _footerless(path: Path, rows: int) -> str:

@@ -26,7 +26,7 @@ from asr_autopilot.safety.supervisor import (
     Mode,
     Supervisor,
 )
-from asr_autopilot.settings.schema import from_table
+from asr_autopilot.schema import from_table
 
 DT_S = 0.05  # control period, s
 SETTINGS = FailsafeSettings()

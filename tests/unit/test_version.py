@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 
+import asr_autopilot
 from asr_autopilot.cli import autopilot, demo, figures, mission, sim
 from asr_autopilot.io import telemetry
 from asr_autopilot.mavlink_numbers import FirmwareVersionType
@@ -25,6 +26,10 @@ ROOT = Path(__file__).resolve().parents[2]
 def test_the_installed_version_is_pyprojects() -> None:
     declared = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["version"]
     assert __version__ == declared, "reinstall (pip install -e .) after changing the version"
+
+
+def test_the_package_attribute_is_the_same_version() -> None:
+    assert asr_autopilot.__version__ == __version__
 
 
 @pytest.mark.parametrize(

@@ -23,7 +23,7 @@ import numpy as np
 import numpy.typing as npt
 
 from asr_autopilot.errors import SettingError
-from asr_autopilot.settings.schema import param
+from asr_autopilot.schema import param
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]

@@ -7,7 +7,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from asr_autopilot.settings.schema import param
+from asr_autopilot.schema import param
 
 
 @dataclass(frozen=True)
@@ -100,4 +100,20 @@ class PlantSettings:
         doc="heading at t = 0, from north, clockwise",
         lo=-2.0 * math.pi,
         hi=2.0 * math.pi,
+    )
+
+
+@dataclass(frozen=True)
+class SimSettings:
+    """The offline closed-loop simulation (asr-sim)."""
+
+    actuator: str = param(
+        "ideal",
+        unit="-",
+        choices=("ideal", "thrusters"),
+        doc="ideal: the MPC's wrench acts directly, as in the paper's MATLAB runs; "
+        "thrusters: through allocation, saturation and the PWM map",
+    )
+    rk4_substeps: int = param(
+        5, unit="-", doc="RK4 steps per control period for the plant", lo=1, hi=1000
     )

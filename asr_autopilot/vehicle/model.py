@@ -24,7 +24,7 @@ import numpy as np
 import numpy.typing as npt
 
 from asr_autopilot.errors import DimensionError
-from asr_autopilot.settings.schema import param
+from asr_autopilot.schema import param
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -324,3 +324,12 @@ def discretise(
     x_next = np.array(_rk4(p, [float(v) for v in state], float(tau[0]), float(tau[1]), T, 1))
     c_d = x_next - A_d @ state - B_d @ tau
     return DiscreteModel(A_d=A_d, B_d=B_d, c_d=c_d)
+
+
+def drift_velocity(
+    yaw_rad: float, current_north_m_s: float, current_east_m_s: float, sway_m_s: float
+) -> FloatArray:
+    """Ground velocity the 3-DOF model does not have, [north, east] m/s: the water current
+    plus the sway through the water turned to the ground frame, R(psi) [0, v]."""
+    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
+    return np.array([current_north_m_s - sway_m_s * s, current_east_m_s + sway_m_s * c])
