@@ -1,7 +1,8 @@
 """A minimal peer of asr-sitl: sends overrides, answers the lockstep handshake.
 
 The reference implementation of the handshake described in :mod:`sitl.server`, used by
-the tests and by ``tools/bench_sitl.py``; the autopilot implements the same contract.
+the tests and by ``tools/benchmarks/system/bench_sitl.py``; the autopilot implements
+the same contract.
 """
 
 from __future__ import annotations

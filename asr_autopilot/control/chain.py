@@ -138,8 +138,9 @@ class ControlChain:
 
         Allocation (eq. 7) and the PWM map on plain floats
         (:meth:`Allocator.allocate_floats`, :class:`JetPwm`): for four jets the vectorised
-        calls cost ~150 us of NumPy overhead a step, this a few us (tools/bench_chain.py),
-        for the same pulses as :meth:`reference_command` (tests/unit/test_node_parts.py).
+        calls cost ~150 us of NumPy overhead a step, this a few us
+        (tools/benchmarks/micro/bench_chain.py), for the same pulses as
+        :meth:`reference_command` (tests/unit/test_node_parts.py).
         The applied wrench stays a NumPy product, so it is bit for bit ``L @`` the thrust
         the map gives for the pulses, as the estimator and the tests compute it.
         """

@@ -29,7 +29,7 @@ a growing trail, and no message grows with the run.
 
 The file. Streamed without Rerun's footer (``FileSink(write_footer=False)``): the
 footer's chunk manifest is kept in memory until the stream closes and grew the
-autopilot by ~27 MiB per simulated hour of flight (tools/soak.py). At a clean close
+autopilot by ~27 MiB per simulated hour of flight (tools/scripts/soak.py). At a clean close
 (:meth:`Recording.close`: the end of a run, SIGINT, SIGTERM) :func:`finalize_rrd`
 rewrites it with the footer beside it and moves it into place, so that ``rerun rrd
 verify`` passes and the viewer reads it at random.
@@ -97,8 +97,8 @@ SIGMAS = 2.0
 PLAN_EVERY = 10
 """The plan view (paths, poses, ellipse, trails) is logged every this many steps (2 Hz
 at T = 0.05 s): enough to watch, and one strip costs as much as a step's scalars. In
-tools/bench_recording.py (with/without, median of a step) every 5 steps with 20-step
-scalar batches gave 1.28; every 10 with 50-step batches 0.93-1.05."""
+tools/benchmarks/micro/bench_recording.py (with/without, median of a step) every 5
+steps with 20-step scalar batches gave 1.28; every 10 with 50-step batches 0.93-1.05."""
 MAP_EVERY = 20
 """The map view (lat/lon) is logged every this many steps (1 Hz)."""
 SCALAR_BATCH = 50

@@ -6,7 +6,7 @@ value of its width, its bounds most often), messages are packed by pymavlink int
 MAVLink 2 (or 1) frames and decoded back the way the links decode them, and frames are
 broken the ways a bad radio, a bad cable or a hostile sender breaks them.
 
-``ASR_FUZZ_EXAMPLES`` scales every budget here (``tools/fuzz.py`` sets it for the
+``ASR_FUZZ_EXAMPLES`` scales every budget here (``tools/scripts/fuzz.py`` sets it for the
 longer run); ``ASR_FUZZ_SEED`` seeds the wire fuzzer's frames.
 """
 

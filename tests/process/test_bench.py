@@ -1,5 +1,5 @@
-"""tools/bench_mpc.py and bench_chain.py run, report their fields, and the paths they
-compare agree.
+"""tools/benchmarks/micro/: bench_mpc.py and bench_chain.py run, report their fields,
+and the paths they compare agree.
 
 Only correctness is asserted here; the speed figures are for the README, measured by
 running the tool, never in a timed test.
@@ -19,7 +19,7 @@ ROOT = Path(__file__).resolve().parents[2]
 def _run_tool(script: str, *args: str) -> dict[str, Any]:
     """Run tools/<script> with ``args`` (one of them --json) and return its JSON report."""
     proc = subprocess.run(
-        [sys.executable, str(ROOT / "tools" / script), *args],
+        [sys.executable, str(ROOT / "tools" / "benchmarks" / "micro" / script), *args],
         capture_output=True,
         text=True,
         timeout=300,
@@ -72,8 +72,8 @@ def test_bench_reports_the_flown_preset_with_its_parts_and_counters() -> None:
 
 
 def test_bench_chain_reports_the_float_path_equal_to_the_reference() -> None:
-    """tools/bench_chain.py: allocation + PWM on the float path give the same pulses and
-    the same applied wrench as the vectorised reference, flown and saturating."""
+    """tools/benchmarks/micro/bench_chain.py: allocation + PWM on the float path give the
+    same pulses and the same applied wrench as the vectorised reference, flown and saturating."""
     report = _run_tool(
         "bench_chain.py", "--json", "--steps", "200", "--random", "200", "--seed", "14"
     )

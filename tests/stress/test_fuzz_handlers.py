@@ -17,7 +17,7 @@ wire gives them (float32, NaN payloads, truncated strings). After every message:
 * mode and arming change only through a valid command addressed to the autopilot (or
   a failsafe, which only ever switches to HOLD).
 
-Budgets scale with ``ASR_FUZZ_EXAMPLES`` (see tests/harness/mavlink_fuzz.py, tools/fuzz.py).
+Budgets scale with ``ASR_FUZZ_EXAMPLES`` (see tests/harness/mavlink_fuzz.py, tools/scripts/fuzz.py).
 """
 
 from __future__ import annotations
@@ -84,7 +84,7 @@ FUZZ = settings(
 )
 """The fuzz tests' profile: no deadline (a rig warms up a node), no example database,
 the same examples every run (seeded from each test; a failure prints the blob that
-replays it); ``tools/fuzz.py`` runs them with bigger budgets."""
+replays it); ``tools/scripts/fuzz.py`` runs them with bigger budgets."""
 
 
 def fuzz(examples: int) -> settings:

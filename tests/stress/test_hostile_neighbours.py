@@ -4,9 +4,9 @@ thrusters that stop following the commands (issue 20's attacks, each bounded in 
 and time).
 
 The flood comes out of the ground station's own socket (a child process inherits it:
-``tools/bench_flood.py --flood-child``), the only address the autopilot's connected GCS
-socket hears. The figures are printed; the benchmark (``tools/bench_flood.py``) measures
-them against a clean run for the README.
+``tools/benchmarks/system/bench_flood.py --flood-child``), the only address the
+autopilot's connected GCS socket hears. The figures are printed; the benchmark
+(``tools/benchmarks/system/bench_flood.py``) measures them against a clean run for the README.
 """
 
 from __future__ import annotations
@@ -36,7 +36,7 @@ from tests.harness.stack import Stack, running_stack, truth_xte
 from tests.harness.udp_proxy import Faults
 
 ROOT = Path(__file__).resolve().parents[2]
-FLOOD_TOOL = ROOT / "tools" / "bench_flood.py"
+FLOOD_TOOL = ROOT / "tools" / "benchmarks" / "system" / "bench_flood.py"
 #: Messages a second of each of the six kinds the flood sends.
 FLOOD_RATE_HZ = 20000.0
 FLOOD_S = 10.0

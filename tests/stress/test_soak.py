@@ -1,11 +1,11 @@
 """A bounded soak in lockstep: missions flown and restarted for a stretch of simulated
-time by tools/soak.py (real processes on 127.0.0.1, the autopilot recording with
+time by tools/scripts/soak.py (real processes on 127.0.0.1, the autopilot recording with
 ``--rrd``), with the autopilot's memory flat, its CPU per simulated second steady and
 its tracking as good at the end as at the start.
 
 ``ASR_SOAK_SIM_MINUTES`` sets the length (default 8 simulated minutes, under a minute
 of wall time on a shared 2-core machine, where the stack runs 12-18x real time with
-the recording on); ``python tools/soak.py --sim-minutes 480`` is the long run.
+the recording on); ``python tools/scripts/soak.py --sim-minutes 480`` is the long run.
 """
 
 from __future__ import annotations
@@ -46,7 +46,7 @@ def test_missions_for_minutes_keep_memory_flat_cpu_steady_and_tracking_good(
     proc = subprocess.run(
         [
             sys.executable,
-            str(ROOT / "tools" / "soak.py"),
+            str(ROOT / "tools" / "scripts" / "soak.py"),
             "--sim-minutes",
             str(SIM_MINUTES),
             "--window-s",

@@ -1,4 +1,4 @@
-"""Tests of control.model (paper eqs. 3-9) against closed forms and finite differences."""
+"""Tests of vehicle.model (paper eqs. 3-9) against closed forms and finite differences."""
 
 from __future__ import annotations
 

@@ -246,6 +246,7 @@ SHIPPED_RUNS = {
     "adaptive-vs-fixed.toml": 4 * 20 * 3 * 4,
     "adaptive-vs-fixed-sitl.toml": 4 * 20 * 3 * 5,
     "current-envelope.toml": 3 * 6 * 3 * 2,
+    "tune-fixed-q.toml": 4,
     "tune-fixed-q-sitl.toml": 4 * 2,
 }
 

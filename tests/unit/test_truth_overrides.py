@@ -1,5 +1,6 @@
 """sitl.truth.override_figures: the overrides' rate and longest gap from the truth's
-``overrides`` column (the flood's figures in tools/bench_flood.py and its stress test)."""
+``overrides`` column (the flood's figures in tools/benchmarks/system/bench_flood.py and
+its stress test)."""
 
 from __future__ import annotations
 

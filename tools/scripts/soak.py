@@ -2,7 +2,7 @@
 """Soak: missions flown for a long stretch of simulated time, in lockstep, with the
 autopilot's memory and CPU measured in windows of simulated time.
 
-    python tools/soak.py [--sim-minutes N] [--window-s S] [--laps-per-mission K]
+    python tools/scripts/soak.py [--sim-minutes N] [--window-s S] [--laps-per-mission K]
                          [--no-rrd] [--workdir DIR] [--json]
 
 It starts, on 127.0.0.1 only, ``asr-sitl --lockstep`` (pool profile, config/sitl.toml),

@@ -2,7 +2,7 @@
 """Flood: the rectangle in TRACK at real time, with and without a flood of requests on
 the ground station's link; what reaches the thrusters, the track, and the CPU.
 
-    python tools/bench_flood.py [--rate-hz N] [--flood-s S] [--json]
+    python tools/benchmarks/system/bench_flood.py [--rate-hz N] [--flood-s S] [--json]
 
 It starts, on 127.0.0.1 only, ``asr-sitl`` in real time (pool profile, a truth file),
 ``asr-autopilot`` (config/autopilot.toml) and a

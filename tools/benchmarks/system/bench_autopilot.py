@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """The tracking and speed targets measured on the whole stack, as real processes.
 
-    python tools/bench_autopilot.py [--seed N] [--quick] [--json] [--verbose]
+    python tools/benchmarks/system/bench_autopilot.py [--seed N] [--quick] [--json] [--verbose]
 
 Every case starts three things on 127.0.0.1 only: ``asr-sitl`` (pool sensor profile,
 config/sitl.toml: sensor noise and plant/model mismatch on) with ``--truth``, the

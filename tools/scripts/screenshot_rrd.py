@@ -1,6 +1,6 @@
 """A screenshot of what a user sees in Rerun's web viewer for a recording.
 
-    python tools/screenshot_rrd.py FILE.rrd OUT.png [--width 1600 --height 1000]
+    python tools/scripts/screenshot_rrd.py FILE.rrd OUT.png [--width 1600 --height 1000]
 
 Serves FILE.rrd with ``rerun --serve-web`` on 127.0.0.1 (free ports, analytics off, in a
 temporary config folder) and opens it in Debian's headless Chromium through selenium

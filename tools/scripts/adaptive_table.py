@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Print the README's "Adaptive Q, measured" table: fixed Q, eq. 17, the relative law, tuned Q.
 
-    python tools/adaptive_table.py [--presets paper asr] [--jobs 2] [--demo | --demo-json FILE]
+    python tools/scripts/adaptive_table.py [--presets paper asr] [--jobs 2]
+        [--demo | --demo-json FILE]
 
 For each preset (config/paper.toml, config/asr.toml) and each of the paper's four cases
 it runs asr-sim's closed loop (:mod:`asr_autopilot.sim.compare`) with
@@ -37,7 +38,7 @@ from asr_autopilot.settings.files import read_toml
 from asr_autopilot.sim.compare import compare, standard_variants
 from asr_autopilot.sim.provenance import source_commit
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 TUNED = ROOT / "config" / "tuned"
 COLUMNS = (
     ("fixed", "fixed Q"),
@@ -163,7 +164,7 @@ def main(argv: list[str] | None = None) -> int:
     demo.add_argument("--demo-json", type=Path, default=None, help="asr-demo metrics.json")
     p.add_argument("--demo-out", type=Path, default=None, help="asr-demo folder (default: temp)")
     args = p.parse_args(argv)
-    command = "python tools/adaptive_table.py " + " ".join(
+    command = "python tools/scripts/adaptive_table.py " + " ".join(
         a if " " not in a else repr(a) for a in (argv if argv is not None else sys.argv[1:])
     )
     print(f"From `{command.strip()}` at commit {commit()}:")

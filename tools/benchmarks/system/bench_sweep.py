@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """What asr-sweep's parallelism buys, and what a run costs beyond its flight.
 
-    python tools/bench_sweep.py [--runs N] [--no-ray] [--json]
+    python tools/benchmarks/system/bench_sweep.py [--runs N] [--no-ray] [--json]
 
 One small SITL spec (the paper's line y = 3 as a waypoint mission, seeds 1 to N, the
 shipped autopilot and SITL files) flown four ways in one run of this tool:
@@ -33,7 +33,7 @@ from asr_autopilot.sweep.plan import plan, resolve
 from asr_autopilot.sweep.sitl_runner import run_sitl
 from asr_autopilot.sweep.spec import load_spec
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[3]
 
 SPEC = """
 name = "bench"

@@ -16,8 +16,8 @@ model with sway. The baseline there is a shadow controller on the other backend,
 stepping on the same states (its commands unused); its command may differ from ours
 once either has fallen back, since each then linearises along its own plan.
 
-    python tools/bench_mpc.py [--preset paper|flown] [--solver daqp|osqp] [--steps N]
-                              [--baseline-steps M] [--eps E] [--agree N] [--json]
+    python tools/benchmarks/micro/bench_mpc.py [--preset paper|flown] [--solver daqp|osqp]
+        [--steps N] [--baseline-steps M] [--eps E] [--agree N] [--json]
 
 Times are of step() + prepare() (the computing of one control period), medians and
 p99 in microseconds, with the medians of its parts (prepare, prediction, QP build,

@@ -1,6 +1,6 @@
 """The longer fuzz run: the CI fuzz tests with bigger budgets and more wire seeds.
 
-    python tools/fuzz.py [--examples N] [--seeds K] [--first-seed S] [-- PYTEST ARGS]
+    python tools/scripts/fuzz.py [--examples N] [--seeds K] [--first-seed S] [-- PYTEST ARGS]
 
 ``tests/stress/test_fuzz_handlers.py`` (hypothesis, in process) runs with
 ``ASR_FUZZ_EXAMPLES=N`` (the CI budgets are written for 100; 5000 runs 50 times as
@@ -18,7 +18,7 @@ import sys
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def _pytest(files: list[str], env: dict[str, str], extra: list[str]) -> int:

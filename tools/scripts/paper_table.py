@@ -1,13 +1,13 @@
 #!/usr/bin/env python3
 """Print the README's metrics table: the paper's four cases, fixed and adaptive Q.
 
-    python tools/paper_table.py [--config FILE] [--law relative|paper]
+    python tools/scripts/paper_table.py [--config FILE] [--law relative|paper]
 
 Runs asr_autopilot.sim.offline.simulate for every case with the given controller file
 (default: the paper preset) and prints one Markdown table. ``--law`` picks the adaptive
 law (default: the file's ``[adaptive] law``); ``paper`` is eq. 17 as printed, on the
 outputs' own errors (``position_error = "output"``), as before issue 14.
-tools/adaptive_table.py compares the laws with each other and with a tuned fixed Q.
+tools/scripts/adaptive_table.py compares the laws with each other and with a tuned fixed Q.
 """
 
 from __future__ import annotations

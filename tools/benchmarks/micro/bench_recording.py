@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """What the Rerun log costs the control step: the same steps with and without a Recording.
 
-    python tools/bench_recording.py [--steps N] [--rounds R] [--path NAME] [--json]
+    python tools/benchmarks/micro/bench_recording.py [--steps N] [--rounds R] [--path NAME] [--json]
 
 One step is the node's work for a TRACK step, from the node's own parts built as
 :class:`~asr_autopilot.node.node.Node` builds them (config/autopilot.toml): the

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """How much faster than real time asr-sitl runs in lockstep with a minimal client.
 
-    python tools/bench_sitl.py [--sim-seconds S] [--json]
+    python tools/benchmarks/system/bench_sitl.py [--sim-seconds S] [--json]
 
 Starts ``asr-sitl --lockstep`` as a process on a free 127.0.0.1 port and answers every
 handshake with :class:`sitl.client.SitlClient` (an override and the TIMESYNC echo,

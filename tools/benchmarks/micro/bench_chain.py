@@ -2,10 +2,11 @@
 """Allocation + PWM for the four jets, and the control step after the MPC solve: the
 float path against the vectorised reference, in one process.
 
-    python tools/bench_chain.py [--steps N] [--random N] [--seed S] [--block B] [--json]
+    python tools/benchmarks/micro/bench_chain.py [--steps N] [--random N] [--seed S]
+        [--block B] [--json]
 
 The wrenches are the ones the robot flies: a closed-loop TRACK run of the shipped
-configuration (config/autopilot.toml, the node's parts as tools/bench_recording.py
+configuration (config/autopilot.toml, the node's parts as tools/benchmarks/micro/bench_recording.py
 builds them, the loop closed on the MPC's own prediction), plus N seeded random
 wrenches up to twice what the jets can give, so that most saturate (yaw first, then
 surge). Both paths run on the same wrenches in alternating blocks (``--block``, 25:

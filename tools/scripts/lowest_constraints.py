@@ -2,7 +2,7 @@
 """Print a pip constraints file pinning every dependency to the lowest version
 pyproject.toml allows, for this Python (CI installs the unit layer's venv with it).
 
-    python tools/lowest_constraints.py [--extra dev] > lowest.txt
+    python tools/scripts/lowest_constraints.py [--extra dev] > lowest.txt
     pip install -c lowest.txt -e '.[dev]'
 
 Each requirement of ``[project].dependencies`` (and of the extras named) whose markers
@@ -24,7 +24,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def floors(requirements: list[str]) -> list[str]:
