@@ -61,8 +61,8 @@ def describe_range(meta: Mapping[str, Any]) -> str:
     lo, hi = meta.get("lo"), meta.get("hi")
     left = "(" if (lo is None or meta.get("lo_open")) else "["
     right = ")" if hi is None else "]"
-    lo_s = "-inf" if lo is None else f"{lo:g}"
-    hi_s = "inf" if hi is None else f"{hi:g}"
+    lo_s = "-inf" if lo is None else _bound(lo)
+    hi_s = "inf" if hi is None else _bound(hi)
     text = f"{left}{lo_s}, {hi_s}{right}"
     unit = meta.get("unit") or ""
     if unit and unit != "-":
@@ -70,6 +70,41 @@ def describe_range(meta: Mapping[str, Any]) -> str:
     if meta.get("length") is not None:
         text = f"{meta['length']} values, each in {text}"
     return text
+
+
+def _bound(x: float) -> str:
+    """A bound as a reader types it: integers in full, floats in their short form."""
+    return str(x) if isinstance(x, int) else f"{x:g}"
+
+
+def is_number(value: Any) -> bool:
+    """A finite int or float, and not a bool (TOML's true is no number)."""
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def check_number(
+    value: Any,
+    file: str,
+    key: str,
+    *,
+    lo: float | None = None,
+    hi: float | None = None,
+    lo_open: bool = False,
+    unit: str = "-",
+) -> float:
+    """``value`` as a float when it is a finite number in the range, else a ConfigError
+    naming ``file``, ``key`` and the allowed range: the check every setting gets, for a
+    value read outside a settings dataclass."""
+    meta = {"lo": lo, "hi": hi, "lo_open": lo_open, "unit": unit}
+    return _check_number(value, False, file, key, meta)
+
+
+def check_integer(
+    value: Any, file: str, key: str, *, lo: int | None = None, hi: int | None = None
+) -> int:
+    """``value`` when it is an integer in [lo, hi], else a ConfigError as above."""
+    meta = {"lo": lo, "hi": hi, "lo_open": False, "unit": "-"}
+    return int(_check_number(value, True, file, key, meta))
 
 
 def _describe(hint: Any, meta: Mapping[str, Any]) -> str:

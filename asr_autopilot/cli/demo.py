@@ -145,7 +145,7 @@ def main(argv: list[str] | None = None) -> int:
         type=_q_weights,
         default=None,
         metavar="X,Y,YAW,U,R",
-        help="also fly fixed Q = diag(X, Y, YAW, U, R), e.g. the one tools/tune_q.py found",
+        help="also fly fixed Q = diag(X, Y, YAW, U, R), e.g. config/tuned/asr-q.toml",
     )
     args = p.parse_args(argv)
     problem = missing_extra("asr-demo", "matplotlib", "tools")  # before anything runs

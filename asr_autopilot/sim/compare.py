@@ -3,7 +3,7 @@
 The comparison of issue 14: for one controller preset, the configured fixed Q, the
 adaptive Q with the paper's eq. 17 (``law = "paper"``), the adaptive Q with the law
 relative to the base Q (``law = "relative"``, the default) and any other fixed Q (the
-one ``tools/tune_q.py`` found). Each (variant, case) pair is one closed-loop run of
+one config/tuned/ holds). Each (variant, case) pair is one closed-loop run of
 :func:`asr_autopilot.sim.offline.simulate`; the runs are independent, so they are spread
 over ``jobs`` worker processes (at most a handful: a run is a few seconds of one core).
 Only the two cross-track figures the comparison is about are kept (see
@@ -12,7 +12,6 @@ Only the two cross-track figures the comparison is about are kept (see
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, replace
@@ -115,14 +114,3 @@ def compare(
     for (v, c), m in zip(pairs, results, strict=True):
         out[v.name][c] = m
     return out
-
-
-def mean_converged_rms(per_case: Iterable[dict[str, float | None]]) -> float:
-    """The search objective: the mean over the cases of the RMS after converging.
-
-    A case that never came within 0.05 m of the path counts as infinitely bad.
-    """
-    values = [m["cross_track_rms_converged_m"] for m in per_case]
-    if not values:
-        raise UsageError("no cases to average")
-    return sum(math.inf if v is None else v for v in values) / len(values)

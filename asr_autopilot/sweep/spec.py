@@ -28,7 +28,6 @@ errors name the spec file and the key, as the config loaders do.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -37,7 +36,7 @@ from typing import Any
 from asr_autopilot.errors import ConfigError
 from asr_autopilot.gcs.mission_files import MissionFileError
 from asr_autopilot.guidance.scenarios import SCENARIO_NAMES
-from asr_autopilot.schema import from_table, to_table
+from asr_autopilot.schema import check_integer, check_number, from_table, is_number, to_table
 from asr_autopilot.settings.autopilot import load_autopilot
 from asr_autopilot.settings.config import CONTROLLER_TABLES, ControllerConfig, load_controller
 from asr_autopilot.settings.files import check_keys, read_toml
@@ -266,7 +265,7 @@ def _log_range(raw: Any, file: str, which: str) -> tuple[float, float]:
     ok = (
         isinstance(bounds, list)
         and len(bounds) == 2
-        and all(_is_number(b) for b in bounds)
+        and all(is_number(b) for b in bounds)
         and 0.0 < bounds[0] <= bounds[1] <= 1e6
     )
     if not ok or bounds is None:
@@ -329,7 +328,7 @@ def _draw(name: str, raw: Mapping[str, Any], spec: SweepSpec) -> Draw:
     ok = (
         isinstance(bounds, list)
         and len(bounds) == 2
-        and all(_is_number(b) for b in bounds)
+        and all(is_number(b) for b in bounds)
         and bounds[0] <= bounds[1]
         and (kind != "log_uniform" or bounds[0] > 0)
         and (kind != "integers" or all(isinstance(b, int) for b in bounds))
@@ -483,23 +482,13 @@ def _text(value: Any, file: str, key: str) -> str:
     return value
 
 
-def _is_number(value: Any) -> bool:
-    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
-
-
 def _number(value: Any, file: str, key: str, lo: float, hi: float) -> float:
-    if not _is_number(value) or not lo <= value <= hi:
-        raise ConfigError(file, key, f"{value!r} is out of range; allowed [{lo:g}, {hi:g}]")
-    return float(value)
+    return check_number(value, file, key, lo=lo, hi=hi)
 
 
 def _positive(value: Any, file: str, key: str, hi: float) -> float:
-    if not _is_number(value) or not 0.0 < value <= hi:
-        raise ConfigError(file, key, f"{value!r} is out of range; allowed (0, {hi:g}] s")
-    return float(value)
+    return check_number(value, file, key, lo=0.0, hi=hi, lo_open=True, unit="s")
 
 
 def _integer(value: Any, file: str, key: str, lo: int, hi: int) -> int:
-    if not isinstance(value, int) or isinstance(value, bool) or not lo <= value <= hi:
-        raise ConfigError(file, key, f"{value!r} is out of range; allowed integers [{lo}, {hi}]")
-    return value
+    return check_integer(value, file, key, lo=lo, hi=hi)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import math
 
 import pytest
 
@@ -12,7 +11,6 @@ from asr_autopilot.errors import UsageError
 from asr_autopilot.settings.config import load_controller, preset_path
 from asr_autopilot.sim.compare import (
     compare,
-    mean_converged_rms,
     run_cases,
     standard_variants,
     with_law,
@@ -40,16 +38,6 @@ def test_the_variants_are_fixed_eq_17_relative_and_tuned() -> None:
     assert not tuned.config.adaptive.enabled
     assert len(standard_variants(config)) == 3
     assert with_q(config, [2, 2, 2, 2, 2]).mpc.q_weights == (2.0,) * 5
-
-
-def test_objective_is_the_mean_after_converging_and_never_is_infinite() -> None:
-    ok: dict[str, float | None] = {"cross_track_rms_converged_m": 0.1, "cross_track_rms_m": 1.0}
-    also: dict[str, float | None] = {"cross_track_rms_converged_m": 0.3, "cross_track_rms_m": 1.0}
-    never: dict[str, float | None] = {"cross_track_rms_converged_m": None, "cross_track_rms_m": 1.0}
-    assert mean_converged_rms([ok, also]) == pytest.approx(0.2)
-    assert mean_converged_rms([ok, never]) == math.inf
-    with pytest.raises(UsageError):
-        mean_converged_rms([])
 
 
 def test_bad_arguments_are_usage_errors() -> None:

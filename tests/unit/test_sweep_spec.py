@@ -71,6 +71,17 @@ def write(tmp_path: Path, text: str, name: str = "spec.toml") -> Path:
             "pool",
         ),
         (
+            # the schema's checks: a TOML true is no number, and a bound is shown whole
+            'runner = "offline"\ntimeout_s = true\n[axes]\nscenario = ["line-y3"]',
+            "timeout_s",
+            "want a number in (0, 86400] s, got True",
+        ),
+        (
+            'runner = "offline"\n[axes]\nscenario = ["line-y3"]\nseed = [-1]',
+            "axes.seed[0]",
+            "allowed [0, 2147483647]",
+        ),
+        (
             'runner = "offline"\n[axes]\nscenario = ["line-y3"]\ncurrent_speed_m_s = [-0.1]',
             "axes.current_speed_m_s[0]",
             "out of range",
