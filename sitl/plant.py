@@ -108,16 +108,17 @@ class Plant:
 
         # Model constants (plant/controller mismatch factors applied).
         k_d = plant.damping_factor
-        self._m_u = model.mass_surge_kg * plant.mass_factor
-        self._m_r = model.inertia_yaw_kg_m2 * plant.inertia_factor
+        surge_yaw = plant.plant_model(model)
+        self._m_u = surge_yaw.mass_surge_kg
+        self._m_r = surge_yaw.inertia_yaw_kg_m2
         # The sphere's added mass is the same in every direction, so the mismatch factor
         # scales M_v with M_u: M_u = M_v keeps the Munk moment zero, as it is for a sphere.
         self._m_v = plant.mass_sway_kg * plant.mass_factor
         self._m_w = plant.mass_heave_kg
-        self._d_u = model.damping_surge_lin_n_s_m * k_d
-        self._q_u = model.damping_surge_quad_n_s2_m2 * k_d
-        self._d_r = model.damping_yaw_lin_n_m_s * k_d
-        self._q_r = model.damping_yaw_quad_n_m_s2 * k_d
+        self._d_u = surge_yaw.damping_surge_lin_n_s_m
+        self._q_u = surge_yaw.damping_surge_quad_n_s2_m2
+        self._d_r = surge_yaw.damping_yaw_lin_n_m_s
+        self._q_r = surge_yaw.damping_yaw_quad_n_m_s2
         self._d_v = plant.sway_damping_lin_n_s_m * k_d
         self._q_v = plant.sway_damping_quad_n_s2_m2 * k_d
         self._d_w = plant.heave_damping_lin_n_s_m * k_d

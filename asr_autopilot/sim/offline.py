@@ -9,7 +9,7 @@ will on the robot; with ``"ideal"`` it acts directly, as in the paper.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
@@ -20,6 +20,7 @@ from asr_autopilot.guidance.scenarios import Scenario
 from asr_autopilot.settings.config import ControllerConfig
 from asr_autopilot.sim.metrics import RunLog, compute_metrics
 from asr_autopilot.vehicle.model import ModelParams, rk4_step
+from asr_autopilot.vehicle.plant import mismatched_model
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -62,16 +63,12 @@ class PlantMismatch:
     """Seeds the measurement noise."""
 
     def plant_model(self, model: ModelParams) -> ModelParams:
-        """``model`` with the factors applied."""
-        d = self.damping_factor
-        return replace(
+        """``model`` with the factors applied (:func:`mismatched_model`, as asr-sitl)."""
+        return mismatched_model(
             model,
-            mass_surge_kg=model.mass_surge_kg * self.mass_factor,
-            inertia_yaw_kg_m2=model.inertia_yaw_kg_m2 * self.inertia_factor,
-            damping_surge_lin_n_s_m=model.damping_surge_lin_n_s_m * d,
-            damping_surge_quad_n_s2_m2=model.damping_surge_quad_n_s2_m2 * d,
-            damping_yaw_lin_n_m_s=model.damping_yaw_lin_n_m_s * d,
-            damping_yaw_quad_n_m_s2=model.damping_yaw_quad_n_m_s2 * d,
+            mass_factor=self.mass_factor,
+            inertia_factor=self.inertia_factor,
+            damping_factor=self.damping_factor,
         )
 
 

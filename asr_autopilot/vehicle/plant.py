@@ -5,9 +5,29 @@ same ranges without importing the SITL."""
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from asr_autopilot.schema import param
+from asr_autopilot.vehicle.model import ModelParams
+
+
+def mismatched_model(
+    model: ModelParams, *, mass_factor: float, inertia_factor: float, damping_factor: float
+) -> ModelParams:
+    """The 3-DOF model (eq. 7) of a robot that differs from ``model`` by the factors:
+    M_u times ``mass_factor``, M_r times ``inertia_factor``, every damping term (linear
+    and quadratic, surge and yaw) times ``damping_factor``. The one place the factors
+    are applied, for asr-sitl's plant and asr-sim's."""
+    d = damping_factor
+    return replace(
+        model,
+        mass_surge_kg=model.mass_surge_kg * mass_factor,
+        inertia_yaw_kg_m2=model.inertia_yaw_kg_m2 * inertia_factor,
+        damping_surge_lin_n_s_m=model.damping_surge_lin_n_s_m * d,
+        damping_surge_quad_n_s2_m2=model.damping_surge_quad_n_s2_m2 * d,
+        damping_yaw_lin_n_m_s=model.damping_yaw_lin_n_m_s * d,
+        damping_yaw_quad_n_m_s2=model.damping_yaw_quad_n_m_s2 * d,
+    )
 
 
 @dataclass(frozen=True)
@@ -101,6 +121,17 @@ class PlantSettings:
         lo=-2.0 * math.pi,
         hi=2.0 * math.pi,
     )
+
+    def plant_model(self, model: ModelParams) -> ModelParams:
+        """The simulated robot's surge-yaw model: ``model`` with the factors applied
+        (sway and heave, which the vehicle file does not hold, are scaled where the
+        plant reads them)."""
+        return mismatched_model(
+            model,
+            mass_factor=self.mass_factor,
+            inertia_factor=self.inertia_factor,
+            damping_factor=self.damping_factor,
+        )
 
 
 @dataclass(frozen=True)

@@ -19,7 +19,6 @@ import numpy as np
 import pytest
 
 from asr_autopilot.settings.config import config_dir
-from asr_autopilot.vehicle.model import ModelParams
 from asr_autopilot.vehicle.thrusters import effectiveness_matrix
 from sitl.client import Received, SitlClient, override_fields
 from sitl.settings import load_profile, load_sitl
@@ -40,13 +39,7 @@ def test_terminal_surge_speed_matches_the_closed_form(tmp_path: Path) -> None:
     data = read_truth(truth)
     # then the surge speed settles where d11 u + X_u u|u| = F, with the plant's factors
     force_n = float(effectiveness_matrix(JETS)[0] @ jet_thrusts([1700] * 4, CONFIG))
-    p = CONFIG.plant
-    model = CONFIG.vehicle.model
-    plant_model = ModelParams(
-        mass_surge_kg=model.mass_surge_kg * p.mass_factor,
-        damping_surge_lin_n_s_m=model.damping_surge_lin_n_s_m * p.damping_factor,
-        damping_surge_quad_n_s2_m2=model.damping_surge_quad_n_s2_m2 * p.damping_factor,
-    )
+    plant_model = CONFIG.plant.plant_model(CONFIG.vehicle.model)
     want = plant_model.terminal_surge_speed_m_s(force_n)
     got = float(data["surge_m_s"][-1])
     assert got == pytest.approx(want, rel=5e-3), f"want {want:.4f} m/s, got {got:.4f} m/s"
@@ -76,12 +69,7 @@ def test_pure_yaw_command_turns_in_place(tmp_path: Path) -> None:
         data["north_m"][-1] - data["north_m"][0], data["east_m"][-1] - data["east_m"][0]
     )
     assert drift < 0.02, f"drifted {drift:.3f} m"
-    model = CONFIG.vehicle.model
-    yaw = ModelParams(
-        inertia_yaw_kg_m2=model.inertia_yaw_kg_m2 * CONFIG.plant.inertia_factor,
-        damping_yaw_lin_n_m_s=model.damping_yaw_lin_n_m_s * CONFIG.plant.damping_factor,
-        damping_yaw_quad_n_m_s2=model.damping_yaw_quad_n_m_s2 * CONFIG.plant.damping_factor,
-    )
+    yaw = CONFIG.plant.plant_model(CONFIG.vehicle.model)
     want = yaw.terminal_yaw_rate_rad_s(float(wrench[1]))
     assert data["yaw_rate_rad_s"][-1] == pytest.approx(want, rel=1e-2)
     assert abs(data["heading_rad"][-1] - data["heading_rad"][0]) > 1.0

@@ -19,6 +19,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from asr_autopilot.errors import ConfigError, DimensionError, SettingError
+from asr_autopilot.sim.offline import PlantMismatch
+from asr_autopilot.vehicle.model import ModelParams
 from sitl.plant import Plant, PlantState
 from sitl.settings import (
     BatterySettings,
@@ -549,3 +551,17 @@ def test_a_cell_count_out_of_range_names_the_option() -> None:
     with pytest.raises(ConfigError) as info:
         with_battery_cells(SITL, 0)
     assert (info.value.file, info.value.key) == ("--battery-cells", "battery.cells")
+
+
+def test_the_sitl_and_asr_sim_apply_the_mismatch_factors_alike() -> None:
+    """One function applies the factors: asr-sitl's [plant] and asr-sim's mismatch give
+    the same surge-yaw model, each term scaled by its own factor."""
+    model = ModelParams()
+    plant = PlantSettings(mass_factor=1.1, inertia_factor=1.15, damping_factor=0.9)
+    sim = PlantMismatch(mass_factor=1.1, inertia_factor=1.15, damping_factor=0.9)
+    got = plant.plant_model(model)
+    assert got == sim.plant_model(model)
+    assert got.mass_surge_kg == model.mass_surge_kg * 1.1
+    assert got.inertia_yaw_kg_m2 == model.inertia_yaw_kg_m2 * 1.15
+    assert got.damping_surge_quad_n_s2_m2 == model.damping_surge_quad_n_s2_m2 * 0.9
+    assert got.damping_yaw_lin_n_m_s == model.damping_yaw_lin_n_m_s * 0.9
