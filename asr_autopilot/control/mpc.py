@@ -77,7 +77,14 @@ from asr_autopilot.control import kernels
 from asr_autopilot.control.adaptive import AdaptiveSettings, adaptive_weights
 from asr_autopilot.control.linearise import state_size
 from asr_autopilot.control.mpc_settings import MpcSettings
-from asr_autopilot.control.qp import INF, DaqpBackend, OsqpBackend, QpBackend, QpOutcome
+from asr_autopilot.control.qp import (
+    INF,
+    DaqpBackend,
+    OsqpBackend,
+    QpBackend,
+    QpOutcome,
+    QpSolution,
+)
 from asr_autopilot.errors import DimensionError
 from asr_autopilot.vehicle import kernels as model_kernels
 from asr_autopilot.vehicle.model import (
@@ -132,8 +139,8 @@ class MpcResult:
     tau: FloatArray
     """Wrench to apply now, [F_u N, F_r N m]; always inside U and dU bounds."""
     status: SolveStatus
-    osqp_status: str
-    """The solver's own status text (OSQP's or DAQP's; the name is kept for its readers)."""
+    solver_status: str
+    """The solver's own status text (OSQP's or DAQP's), or why the step fell back."""
     iterations: int
     solve_time_s: float
     """The solver's own run time (setup excluded) of this step."""
@@ -474,7 +481,58 @@ class IncrementalMpc:
         the last command this controller returned; ``current_m_s`` the estimated water
         current [c_n, c_e] the prediction carries the robot with (default none);
         ``sway_m_s`` the sway speed now, used when the controller has a sway model.
+
+        The step: the inputs checked (:meth:`_inputs`), the free response along the
+        previous plan (:meth:`prediction`, eqs. 9-11), the output weights (eqs. 14-17),
+        the QP (eqs. 12-13, :meth:`_fill_qp`), solved, and its first move taken
+        (:meth:`_take`) or, when the solver fails, the fallback (:meth:`_fallback`).
         """
+        state, reference, current = self._inputs(state, reference, current_m_s)
+        if tau_prev is not None:
+            self.tau_prev = np.asarray(tau_prev, dtype=np.float64)
+        # tau(k-1) outside U would make the QP infeasible; the wrench is clipped anyway.
+        tau0 = np.minimum(np.maximum(self.tau_prev, self.tau_min), self.tau_max)
+        # One sum is non-finite exactly when some element is NaN or infinite.
+        extra = 0.0 if current is None else float(current.sum())
+        extra += float(sway_m_s)
+        total = float(tau0.sum()) + float(state.sum()) + float(reference.sum()) + extra
+        if not math.isfinite(total):
+            self.counters.non_finite_inputs += 1
+            return self._fallback(np.where(np.isfinite(tau0), tau0, 0.0), "non-finite input", 0.0)
+
+        x0 = self._start_state(state, reference, sway_m_s)
+        clock = self._clock
+        t_start = clock() if clock is not None else 0.0
+        x_free, theta_full = self.prediction(x0, tau0, current)
+        t_predicted = clock() if clock is not None else 0.0
+        theta_out, err_free = kernels.output_errors(theta_full, x_free, reference, self._out_idx64)
+        q, q_bar2 = self._output_weights(theta_out, err_free, reference)
+        self._fill_qp(theta_full, x_free, theta_out, err_free, q_bar2, tau0)
+        t_built = clock() if clock is not None else 0.0
+        sol = self._backend.solve(
+            self._P, self._q_lin, self._G, self._lb, self._ub, self._gl, self._gu, self._z_warm
+        )
+        t_solved = clock() if clock is not None else 0.0
+        self.counters.steps += 1
+        if sol.outcome is not QpOutcome.SOLVED:
+            self._count_failure(sol.outcome, sol.status)
+            return self._fallback(tau0, sol.status, sol.solve_time_s, sol.iterations)
+        self.counters.solved += 1
+        result = self._take(sol, tau0, x_free, theta_full, q)
+        if clock is not None:
+            self.last_parts_s = StepParts(
+                prediction_s=t_predicted - t_start,
+                qp_build_s=t_built - t_predicted,
+                solve_s=t_solved - t_built,
+                rest_s=clock() - t_solved,
+            )
+        return result
+
+    def _inputs(
+        self, state: FloatArray, reference: FloatArray, current_m_s: FloatArray | None
+    ) -> tuple[FloatArray, FloatArray, FloatArray | None]:
+        """The step's arrays as float64, their shapes checked (a DimensionError names
+        the one that is wrong)."""
         state = np.asarray(state, dtype=np.float64)
         reference = np.ascontiguousarray(reference, dtype=np.float64)
         if state.shape != (N_STATE,):
@@ -483,53 +541,53 @@ class IncrementalMpc:
             raise DimensionError(
                 f"reference must have shape ({self.np_}, {N_STATE}), got {reference.shape}"
             )
-        if tau_prev is not None:
-            self.tau_prev = np.asarray(tau_prev, dtype=np.float64)
-        # tau(k-1) outside U would make the QP infeasible; the wrench is clipped anyway.
-        tau0 = np.minimum(np.maximum(self.tau_prev, self.tau_min), self.tau_max)
-        # One sum is non-finite exactly when some element is NaN or infinite.
         current = None if current_m_s is None else np.asarray(current_m_s, dtype=np.float64)
         if current is not None and current.shape != (2,):
             raise DimensionError(f"current_m_s must have shape (2,), got {current.shape}")
-        extra = 0.0 if current is None else float(current.sum())
-        extra += float(sway_m_s)
-        total = float(tau0.sum()) + float(state.sum()) + float(reference.sum()) + extra
-        if not math.isfinite(total):
-            self.counters.non_finite_inputs += 1
-            return self._fallback(np.where(np.isfinite(tau0), tau0, 0.0), "non-finite input", 0.0)
+        return state, reference, current
 
-        # Heading continuous with the reference, so the error is the shortest turn.
+    def _start_state(self, state: FloatArray, reference: FloatArray, sway_m_s: float) -> FloatArray:
+        """x(k) for the prediction (with the sway speed when the model has sway), its
+        heading continuous with the reference, so the error is the shortest turn."""
         x0 = state.copy() if self.sway is None else np.append(state, float(sway_m_s))
         ref_heading = float(reference[0, StateIndex.HEADING])
         x0[StateIndex.HEADING] = ref_heading + wrap_pi(
             float(state[StateIndex.HEADING]) - ref_heading
         )
-        clock = self._clock
-        t_start = clock() if clock is not None else 0.0
-        x_free, theta_full = self.prediction(x0, tau0, current)
-        t_predicted = clock() if clock is not None else 0.0
-        n_du = self.n_du
-        theta_out, err_free = kernels.output_errors(theta_full, x_free, reference, self._out_idx64)
+        return x0
 
-        if self.adaptive.enabled:
-            err_pred = (err_free + theta_out @ self._z_warm[:n_du]).reshape(self.np_, self.ny)
-            q = adaptive_weights(
-                err_pred,
-                self.adaptive,
-                self.out_idx,
-                self.q_fixed,
-                reference[:, StateIndex.HEADING],
-            )
-            q_bar2 = np.tile(2.0 * q, self.np_)
-        else:
-            q, q_bar2 = self.q_fixed, self._q_fixed_bar2
+    def _output_weights(
+        self, theta_out: FloatArray, err_free: FloatArray, reference: FloatArray
+    ) -> tuple[FloatArray, FloatArray]:
+        """Q of this step and 2 Qbar's diagonal: the adaptive weights (eqs. 14-17) from
+        the error predicted along the warm-started plan, or the fixed Q."""
+        if not self.adaptive.enabled:
+            return self.q_fixed, self._q_fixed_bar2
+        err_pred = (err_free + theta_out @ self._z_warm[: self.n_du]).reshape(self.np_, self.ny)
+        q = adaptive_weights(
+            err_pred,
+            self.adaptive,
+            self.out_idx,
+            self.q_fixed,
+            reference[:, StateIndex.HEADING],
+        )
+        return q, np.tile(2.0 * q, self.np_)
 
-        # eqs. 12-13 in the 1/2 z'Pz + q'z form: P = 2 H, q = 2 Theta' Qbar E; the U rows'
-        # bounds and the speed rows from the prediction.
+    def _fill_qp(
+        self,
+        theta_full: FloatArray,
+        x_free: FloatArray,
+        theta_out: FloatArray,
+        err_free: FloatArray,
+        q_bar2: FloatArray,
+        tau0: FloatArray,
+    ) -> None:
+        """Eqs. 12-13 in the 1/2 z'Pz + q'z form (P = 2 H, q = 2 Theta' Qbar E), into
+        the preallocated P, q, G and its bounds: the U rows' bounds about tau(k-1) and
+        the speed rows from the prediction."""
         bounds = self._tau_bounds
         np.subtract(self.tau_min, tau0, out=bounds[0])
         np.subtract(self.tau_max, tau0, out=bounds[1])
-        P, G, gl, gu = self._P, self._G, self._gl, self._gu
         kernels.fill_qp(
             theta_full,
             x_free,
@@ -541,25 +599,26 @@ class IncrementalMpc:
             self._speed_max_bar,
             self._speed_min_bar,
             bounds,
-            P,
+            self._P,
             self._q_lin,
-            G,
-            gl,
-            gu,
+            self._G,
+            self._gl,
+            self._gu,
         )
 
-        t_built = clock() if clock is not None else 0.0
-        sol = self._backend.solve(P, self._q_lin, G, self._lb, self._ub, gl, gu, self._z_warm)
-        t_solved = clock() if clock is not None else 0.0
-        self.counters.steps += 1
-        if sol.outcome is not QpOutcome.SOLVED:
-            self._count_failure(sol.outcome, sol.status)
-            return self._fallback(tau0, sol.status, sol.solve_time_s, sol.iterations)
-        self.counters.solved += 1
-
+    def _take(
+        self,
+        sol: QpSolution,
+        tau0: FloatArray,
+        x_free: FloatArray,
+        theta_full: FloatArray,
+        q: FloatArray,
+    ) -> MpcResult:
+        """The first move of a solved plan (eq. 13's receding horizon), and the state
+        the next step starts from: the plan to linearise along and the warm start."""
+        n_du = self.n_du
         z, y = np.ascontiguousarray(sol.z), sol.y
-        du = z[:n_du]
-        plan = du.reshape(self.nc, N_INPUT)
+        plan = z[:n_du].reshape(self.nc, N_INPUT)
         raw = tau0 + plan[0]
         tau = self._clip_command(raw, tau0)
         # The QP's own rows keep its plan inside U and dU; the clip is a guard, counted
@@ -584,17 +643,10 @@ class IncrementalMpc:
         self._plan = plan
         self._plan_next = 1
         self.tau_prev = tau
-        if clock is not None:
-            self.last_parts_s = StepParts(
-                prediction_s=t_predicted - t_start,
-                qp_build_s=t_built - t_predicted,
-                solve_s=t_solved - t_built,
-                rest_s=clock() - t_solved,
-            )
         return MpcResult(
             tau=tau,
             status=SolveStatus.SOLVED,
-            osqp_status=sol.status,
+            solver_status=sol.status,
             iterations=sol.iterations,
             solve_time_s=sol.solve_time_s,
             slack=slack,
@@ -674,7 +726,7 @@ class IncrementalMpc:
         return MpcResult(
             tau=tau,
             status=status,
-            osqp_status=why,
+            solver_status=why,
             iterations=iterations,
             solve_time_s=wall_s,
             slack=0.0,

@@ -93,7 +93,7 @@ def test_the_flown_controller_solves_every_step_of_a_closed_loop(path: str) -> N
     for k in range(1200):  # 60 s
         ref = scenario.trajectory.window(k * s.dt_s, s.dt_s, s.prediction_horizon)
         result = mpc.step(x[0, :5], ref, sway_m_s=float(x[0, 5]))
-        assert result.status is SolveStatus.SOLVED, (k, result.osqp_status)
+        assert result.status is SolveStatus.SOLVED, (k, result.solver_status)
         mpc.prepare()
         x = rk4(config.vehicle.model, sway, x, result.tau[None, :], s.dt_s)
         surge.append(float(x[0, 3]))

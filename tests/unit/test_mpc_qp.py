@@ -326,7 +326,7 @@ def test_both_backends_solve_the_same_qp_to_the_same_point(name: str) -> None:
         a = daqp_mpc.step(x, ref, tau_prev=tau0, sway_m_s=0.02)
         b = osqp_mpc.step(x, ref, tau_prev=tau0, sway_m_s=0.02)
         assert (a.solver, b.solver) == ("daqp", "osqp")
-        assert a.status is SolveStatus.SOLVED and b.status is SolveStatus.SOLVED, b.osqp_status
+        assert a.status is SolveStatus.SOLVED and b.status is SolveStatus.SOLVED, b.solver_status
         # the same QP ...
         for got, want in zip(osqp_mpc.last_qp(), daqp_mpc.last_qp(), strict=True):
             np.testing.assert_array_equal(got, want)
@@ -342,7 +342,7 @@ def test_a_failed_solve_is_counted_by_kind_and_falls_back() -> None:
     mpc.set_iteration_limit(1)
     result = mpc.step(np.array([0.5, 0.5, 1.0, 0.3, 0.4]), ref)
     assert result.status is SolveStatus.FALLBACK_PLAN
-    assert result.osqp_status == "iteration_limit"
+    assert result.solver_status == "iteration_limit"
     c = mpc.counters
     assert (c.steps, c.solved, c.fallbacks, c.max_iter_hits, c.fallback_plan) == (2, 1, 1, 1, 1)
     assert c.failure_statuses == {"iteration_limit": 1}
