@@ -243,14 +243,28 @@ class FenceCommand(enum.IntEnum):
 
 
 class MavFrame(enum.IntEnum):
-    """MAV_FRAME values a mission item may use."""
+    """MAV_FRAME values (common.xml) but the reserved 13-19.
+
+    What x and y of MISSION_ITEM_INT / COMMAND_INT mean in each:
+    :mod:`asr_autopilot.mission.wire`; which frames a mission may use:
+    :data:`asr_autopilot.mission.items.MISSION_FRAMES`.
+    """
 
     GLOBAL = 0
     LOCAL_NED = 1
     MISSION = 2
     GLOBAL_RELATIVE_ALT = 3
+    LOCAL_ENU = 4
     GLOBAL_INT = 5
     GLOBAL_RELATIVE_ALT_INT = 6
+    LOCAL_OFFSET_NED = 7
+    BODY_NED = 8
+    BODY_OFFSET_NED = 9
+    GLOBAL_TERRAIN_ALT = 10
+    GLOBAL_TERRAIN_ALT_INT = 11
+    BODY_FRD = 12
+    LOCAL_FRD = 20
+    LOCAL_FLU = 21
 
 
 class MissionType(enum.IntEnum):
