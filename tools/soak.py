@@ -57,6 +57,7 @@ from asr_autopilot.io.links import free_udp_port
 from asr_autopilot.io.mavlink_io import Incoming
 from asr_autopilot.mavlink_numbers import MavFrame, MissionCommand
 from asr_autopilot.mission.items import MissionItem
+from asr_autopilot.mission.wire import m_to_e4
 from asr_autopilot.sim.processes import ProcessGroup, cpu_s, rss_kib
 
 RECTANGLE_M = ((2.0, 2.0), (-2.0, 2.0), (-2.0, -2.0), (2.0, -2.0), (2.0, 2.0))
@@ -81,8 +82,8 @@ def rectangle_mission(laps: int) -> list[MissionItem]:
             seq=i,
             frame=MavFrame.LOCAL_NED,
             command=MissionCommand.NAV_WAYPOINT,
-            x=round(north * 1e4),
-            y=round(east * 1e4),
+            x=m_to_e4(north),
+            y=m_to_e4(east),
         )
         for i, (north, east) in enumerate(RECTANGLE_M)
     ]

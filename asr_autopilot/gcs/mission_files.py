@@ -41,7 +41,9 @@ one or two ulps away from zero), so ``read(write(items)) == items`` to the integ
 or null in a .plan, in x or y is INT32_MAX, MAVLink's "unset" integer, and back.
 
 Which values are scaled follows the frame, as the MAVLink spec defines MISSION_ITEM_INT's
-x and y (global: deg * 1e7, local: m * 1e4, MAV_FRAME_MISSION: not positions). The two
+x and y (global: deg * 1e7, local: m * 1e4, MAV_FRAME_MISSION: not positions; the table
+is :mod:`asr_autopilot.mission.wire`'s, and a frame MAVLink does not define is kept as a
+raw number). The two
 tools differ from it at the edges: QGroundControl scales every frame but MISSION by 1e7
 (local frames too), MAVProxy scales by the command (``has_location``) whatever the
 frame. For positions in global frames, what missions hold, all three agree.
@@ -72,6 +74,14 @@ from asr_autopilot.mavlink_numbers import (
 )
 from asr_autopilot.mission.fence import Circle, Fence, Polygon
 from asr_autopilot.mission.items import MissionItem, MissionItemError
+from asr_autopilot.mission.wire import (
+    UnknownFrameError,
+    is_global,
+    is_local,
+    xy_scale,
+    xy_to_int_truncated,
+    xy_unit,
+)
 
 WPL_HEADER = "QGC WPL 110"
 PLAN_SUFFIXES = frozenset({".plan"})
@@ -80,11 +90,6 @@ WPL_SUFFIXES = frozenset({".waypoints", ".txt", ".wpl"})
 INT32_MIN = -(2**31)
 INT32_MAX = 2**31 - 1
 """MISSION_ITEM_INT's "unset" x or y (the MAVLink spec: NaN or INT32_MAX for defaults)."""
-
-#: MAV_FRAME values whose x, y are latitude, longitude (deg * 1e7 in MISSION_ITEM_INT).
-GLOBAL_POSITION_FRAMES = frozenset({0, 3, 5, 6, 10, 11})
-#: MAV_FRAME values whose x, y are metres (m * 1e4 in MISSION_ITEM_INT).
-LOCAL_POSITION_FRAMES = frozenset({1, 4, 7, 8, 9, 12, 20, 21})
 
 # What QGroundControl writes around the items (PlanMasterController / MissionController).
 PLAN_FILE_VERSION = 1
@@ -193,42 +198,49 @@ def write_mission(
 # -------------------------------------------------------- positions and numbers
 
 
-def _scale(frame: int) -> float | None:
-    """MISSION_ITEM_INT's factor for x, y in ``frame``; None where they are raw numbers."""
-    if frame in GLOBAL_POSITION_FRAMES:
-        return 1e7
-    if frame in LOCAL_POSITION_FRAMES:
-        return 1e4
-    return None
+def _is_position(frame: int) -> bool:
+    """x, y in ``frame`` are scaled positions (:mod:`asr_autopilot.mission.wire`: global or
+    local); in MAV_FRAME_MISSION, or a frame MAVLink does not define, the file holds the
+    integer's own number."""
+    return is_global(frame) or is_local(frame)
 
 
 def position_to_int(value: float, frame: int) -> int:
     """A file's x or y (deg, m, or a raw number) as MISSION_ITEM_INT's integer.
 
-    Truncated toward zero after a double multiply, as MAVProxy and QGroundControl do;
-    NaN is INT32_MAX. ValueError if the result is not an int32.
+    Truncated toward zero after a double multiply, as MAVProxy and QGroundControl do
+    (:func:`~asr_autopilot.mission.wire.xy_to_int_truncated`); NaN is INT32_MAX; a frame
+    MAVLink does not define keeps the number unscaled. FormatError if the result is not
+    an int32.
     """
     if math.isnan(value):
         return INT32_MAX
-    scale = _scale(frame)
-    scaled = value if scale is None else value * scale
-    if not math.isfinite(scaled):
-        raise FormatError(f"{value!r} is not a finite number")
-    number = int(scaled)
+    try:
+        number = xy_to_int_truncated(value, frame)
+    except UnknownFrameError:
+        number = _raw_int(value)
+    except ValueError:
+        raise FormatError(f"{value!r} is not a finite number") from None
     if not INT32_MIN <= number <= INT32_MAX:
-        unit = {1e7: " deg", 1e4: " m"}.get(scale or 0.0, "")
+        unit = f" {xy_unit(frame)}" if _is_position(frame) else ""
         raise FormatError(f"{value!r}{unit} is out of range for MISSION_ITEM_INT")
     return number
+
+
+def _raw_int(value: float) -> int:
+    if not math.isfinite(value):
+        raise FormatError(f"{value!r} is not a finite number")
+    return int(value)
 
 
 def int_to_position(number: int, frame: int) -> float:
     """The double a file holds for MISSION_ITEM_INT's ``number``: what
     :func:`position_to_int` turns back into ``number`` (INT32_MAX is NaN)."""
-    scale = _scale(frame)
-    if scale is None:
+    if not _is_position(frame):
         return float(number)
     if number == INT32_MAX:
         return math.nan
+    scale = xy_scale(frame)
     value = number / scale
     away = math.copysign(math.inf, number)
     for _ in range(8):  # one or two steps in practice: the product is off by an ulp at most
@@ -838,7 +850,7 @@ def format_plan(
 def _default_home(items: Sequence[MissionItem]) -> HomePosition:
     for item in items:
         unset = INT32_MAX in (item.x, item.y) or (item.x, item.y) == (0, 0)
-        if item.frame in GLOBAL_POSITION_FRAMES and not unset:
+        if is_global(item.frame) and not unset:
             return HomePosition(
                 int_to_position(item.x, item.frame), int_to_position(item.y, item.frame), 0.0
             )

@@ -26,11 +26,12 @@ from dataclasses import dataclass
 from asr_autopilot.mavlink_numbers import MavFrame, MissionCommand, MissionResult
 from asr_autopilot.mission.items import (
     ABSOLUTE_ALT_FRAMES,
-    GLOBAL_FRAMES,
+    MISSION_FRAMES,
     MissionItem,
     MissionItemError,
     check_mission,
 )
+from asr_autopilot.mission.wire import e4_to_m, is_global
 
 #: DO_CHANGE_SPEED's param2 for "back to the default (cruise) speed".
 _SPEED_DEFAULT = -2.0
@@ -165,10 +166,11 @@ def command_from_item(item: MissionItem) -> MissionCommandT:
 
 
 def position_of(item: MissionItem) -> Position:
-    """Where ``item`` is, from its frame and scaled x, y (raises MissionItemError)."""
+    """Where ``item`` is, from its frame and scaled x, y (raises MissionItemError for a
+    frame a mission may not use, or one without a position)."""
     if item.frame == MavFrame.LOCAL_NED:
-        return LocalPosition(north_m=item.x * 1e-4, east_m=item.y * 1e-4, down_m=item.z)
-    if item.frame in GLOBAL_FRAMES:
+        return LocalPosition(north_m=e4_to_m(item.x), east_m=e4_to_m(item.y), down_m=item.z)
+    if item.frame in MISSION_FRAMES and is_global(item.frame):
         return GlobalPosition(
             lat_deg=item.lat_deg,
             lon_deg=item.lon_deg,

@@ -47,7 +47,8 @@ import numpy.typing as npt
 
 from asr_autopilot.geodesy import geodetic_to_ned
 from asr_autopilot.mavlink_numbers import FenceCommand, MissionResult
-from asr_autopilot.mission.items import GLOBAL_FRAMES, MAX_ITEMS, MissionItem, MissionItemError
+from asr_autopilot.mission.items import MAX_ITEMS, MissionItem, MissionItemError
+from asr_autopilot.mission.wire import is_global
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -266,7 +267,7 @@ def check_fence_item(item: MissionItem) -> None:
         raise MissionItemError(
             MissionResult.UNSUPPORTED, seq, f"command {item.command} is not a fence item"
         ) from None
-    if item.frame not in GLOBAL_FRAMES:
+    if not is_global(item.frame):
         raise MissionItemError(
             MissionResult.UNSUPPORTED_FRAME,
             seq,

@@ -1,9 +1,10 @@
 """Mission items as the MAVLink mission protocol carries them, and their checks.
 
 A :class:`MissionItem` holds exactly the fields of MISSION_ITEM_INT (x, y as the
-integers the message carries: degrees * 1e7 in the global frames, metres * 1e4 in
-LOCAL_NED), so an upload and a download round-trip exact to the integer. The numeric
-values of the MAVLink enums come from :mod:`asr_autopilot.mavlink_numbers`.
+integers the message carries, scaled as :mod:`asr_autopilot.mission.wire` says for the
+item's frame: degrees * 1e7 in the global frames, metres * 1e4 in the local ones), so an
+upload and a download round-trip exact to the integer. The numeric values of the MAVLink
+enums come from :mod:`asr_autopilot.mavlink_numbers`.
 
 :func:`check_item` says what is wrong with an item as the MAV_MISSION_RESULT a vehicle
 answers it with, and a sentence for the STATUSTEXT.
@@ -18,10 +19,16 @@ from typing import Any
 
 from asr_autopilot.errors import AsrError
 from asr_autopilot.mavlink_numbers import MavFrame, MissionCommand, MissionResult, MissionType
+from asr_autopilot.mission.wire import e7_to_deg, is_global
 
-GLOBAL_FRAMES = frozenset(
+#: The frames a mission item may use: global ones whose altitude is above mean sea level
+#: or home, LOCAL_NED (about home), and MISSION for the items without a position. Others
+#: (terrain altitude, ENU, body frames) are refused with MAV_MISSION_UNSUPPORTED_FRAME.
+MISSION_FRAMES = frozenset(
     {
         MavFrame.GLOBAL,
+        MavFrame.LOCAL_NED,
+        MavFrame.MISSION,
         MavFrame.GLOBAL_RELATIVE_ALT,
         MavFrame.GLOBAL_INT,
         MavFrame.GLOBAL_RELATIVE_ALT_INT,
@@ -85,20 +92,22 @@ class MissionItem:
     param3: float = 0.0
     param4: float = 0.0
     x: int = 0
-    """Latitude * 1e7 in the global frames, north * 1e4 m in LOCAL_NED."""
+    """Latitude * 1e7 in the global frames, north * 1e4 m in LOCAL_NED (mission.wire)."""
     y: int = 0
-    """Longitude * 1e7 in the global frames, east * 1e4 m in LOCAL_NED."""
+    """Longitude * 1e7 in the global frames, east * 1e4 m in LOCAL_NED (mission.wire)."""
     z: float = 0.0
     """Altitude in m (negative is below the surface), or down in LOCAL_NED."""
     mission_type: int = MissionType.MISSION
 
     @property
     def lat_deg(self) -> float:
-        return self.x * 1e-7
+        """x as a latitude (meaningful in a global frame)."""
+        return e7_to_deg(self.x)
 
     @property
     def lon_deg(self) -> float:
-        return self.y * 1e-7
+        """y as a longitude (meaningful in a global frame)."""
+        return e7_to_deg(self.y)
 
     def with_seq(self, seq: int) -> MissionItem:
         return replace(self, seq=seq)
@@ -159,12 +168,10 @@ def check_item(item: MissionItem) -> None:
         raise MissionItemError(
             MissionResult.UNSUPPORTED, seq, f"command {item.command} is not supported"
         ) from None
-    try:
-        frame = MavFrame(item.frame)
-    except ValueError:
+    if item.frame not in MISSION_FRAMES:
         raise MissionItemError(
             MissionResult.UNSUPPORTED_FRAME, seq, f"frame {item.frame} is not supported"
-        ) from None
+        )
     params = (item.param1, item.param2, item.param3, item.param4)
     for i, value in enumerate(params):
         if not _finite_or_nan(value):
@@ -180,7 +187,7 @@ def check_item(item: MissionItem) -> None:
     if not INT32_MIN <= item.y <= INT32_MAX:
         raise MissionItemError(MissionResult.INVALID_PARAM6_Y, seq, f"y {item.y:g} beyond int32")
     if command in POSITION_COMMANDS:
-        _check_position(item, frame)
+        _check_position(item)
     _PARAM_CHECKS[command](item)
 
 
@@ -236,22 +243,22 @@ _PARAM_CHECKS = {
 }
 
 
-def _check_position(item: MissionItem, frame: MavFrame) -> None:
+def _check_position(item: MissionItem) -> None:
     seq = item.seq
-    if frame is MavFrame.MISSION:
+    if item.frame == MavFrame.MISSION:
         raise MissionItemError(
             MissionResult.UNSUPPORTED_FRAME,
             seq,
             f"{MissionCommand(item.command).name} needs a position frame",
         )
-    if frame in GLOBAL_FRAMES:
+    if is_global(item.frame):
         if not -900_000_000 <= item.x <= 900_000_000:
             raise MissionItemError(
-                MissionResult.INVALID_PARAM5_X, seq, f"latitude {item.x * 1e-7} deg"
+                MissionResult.INVALID_PARAM5_X, seq, f"latitude {item.lat_deg} deg"
             )
         if not -1_800_000_000 <= item.y <= 1_800_000_000:
             raise MissionItemError(
-                MissionResult.INVALID_PARAM6_Y, seq, f"longitude {item.y * 1e-7} deg"
+                MissionResult.INVALID_PARAM6_Y, seq, f"longitude {item.lon_deg} deg"
             )
         if item.x == 0 and item.y == 0:
             raise MissionItemError(

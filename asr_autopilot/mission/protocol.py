@@ -42,10 +42,9 @@ from dataclasses import dataclass
 from typing import Any
 
 from asr_autopilot.errors import AsrError
-from asr_autopilot.mavlink_numbers import MavFrame, MissionResult, MissionType, Severity
+from asr_autopilot.mavlink_numbers import MissionResult, MissionType, Severity
 from asr_autopilot.mission.fence import check_fence, check_fence_item
 from asr_autopilot.mission.items import (
-    GLOBAL_FRAMES,
     INT32_MAX,
     MAX_ITEMS,
     MissionItem,
@@ -55,6 +54,7 @@ from asr_autopilot.mission.items import (
     item_fields,
     item_from_fields,
 )
+from asr_autopilot.mission.wire import UnknownFrameError, xy_from_int, xy_to_int
 
 Outgoing = tuple[str, dict[str, Any]]
 """(message name in lower case, fields): what the node encodes and sends."""
@@ -463,33 +463,31 @@ def _item(f: dict[str, Any], as_int: bool) -> MissionItem:
     """A MissionItem from MISSION_ITEM_INT fields, or MISSION_ITEM's floats converted."""
     if as_int:
         return item_from_fields(f)
-    scale = _int_scale(int(f.get("frame", 0)))
-    x, y = _scaled(float(f.get("x", 0.0)), scale), _scaled(float(f.get("y", 0.0)), scale)
+    frame = int(f.get("frame", 0))
+    x, y = _scaled(float(f.get("x", 0.0)), frame), _scaled(float(f.get("y", 0.0)), frame)
     return item_from_fields({**f, "x": x, "y": y})
 
 
-def _int_scale(frame: int) -> float:
-    """MISSION_ITEM_INT's x, y over MISSION_ITEM's: degrees * 1e7 in a global frame, metres
-    * 1e4 in LOCAL_NED, the plain param5/6 otherwise (DO items in MAV_FRAME_MISSION)."""
-    if frame in GLOBAL_FRAMES:
-        return 1e7
-    return 1e4 if frame == MavFrame.LOCAL_NED else 1.0
-
-
-def _scaled(value: float, scale: float) -> int:
+def _scaled(value: float, frame: int) -> int:
+    """MISSION_ITEM's x or y as MISSION_ITEM_INT's (:func:`~asr_autopilot.mission.wire.
+    xy_to_int`). A frame MAVLink does not define keeps the number as it is: the item's
+    checks refuse the frame (MAV_MISSION_UNSUPPORTED_FRAME, after its command)."""
     if not math.isfinite(value):
         # Beyond MISSION_ITEM_INT's int32, so check_item refuses it (INVALID_PARAM5_X /
         # PARAM6_Y) in every frame; 2**31 - 1 passed as a LOCAL_NED point 214 km away.
         return INT32_MAX + 1
-    return round(value * scale)
+    try:
+        return xy_to_int(value, frame)
+    except UnknownFrameError:
+        return round(value)
 
 
 def _item_message(item: MissionItem, peer: Peer, as_int: bool) -> Outgoing:
     fields = {**_to(peer), **item_fields(item)}
     if as_int:
         return ("mission_item_int", fields)
-    scale = 1.0 / _int_scale(item.frame)
-    return ("mission_item", {**fields, "x": item.x * scale, "y": item.y * scale})
+    x, y = xy_from_int(item.x, item.frame), xy_from_int(item.y, item.frame)
+    return ("mission_item", {**fields, "x": x, "y": y})
 
 
 _Handler = Callable[[MissionServer, dict[str, Any], Peer, float], list[Outgoing]]

@@ -23,14 +23,12 @@ from dataclasses import dataclass
 from asr_autopilot.geodesy import WGS84_A_M, geodetic_to_ned
 from asr_autopilot.mavlink_numbers import MavFrame, MissionResult
 from asr_autopilot.mission.items import (
-    GLOBAL_FRAMES,
     POSITION_COMMANDS,
     MissionItem,
     MissionItemError,
 )
+from asr_autopilot.mission.wire import e4_to_m, is_global
 
-#: MISSION_ITEM_INT's x, y per metre in LOCAL_NED.
-_LOCAL_SCALE = 1e4
 #: Beyond this the distances of a refusal read in km (a STATUSTEXT holds 50 characters).
 _KM_FROM_M = 100_000.0
 
@@ -55,8 +53,8 @@ def distance_from_home_m(item: MissionItem, home: tuple[float, float] | None) ->
     if item.command not in POSITION_COMMANDS:
         return None
     if item.frame == MavFrame.LOCAL_NED:
-        return math.hypot(item.x / _LOCAL_SCALE, item.y / _LOCAL_SCALE)
-    if item.frame not in GLOBAL_FRAMES or home is None:
+        return math.hypot(e4_to_m(item.x), e4_to_m(item.y))
+    if not is_global(item.frame) or home is None:
         return None
     lat_deg, lon_deg = item.lat_deg, item.lon_deg
     angle_rad = _central_angle_rad(lat_deg, lon_deg, *home)

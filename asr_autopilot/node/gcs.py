@@ -18,13 +18,13 @@ from asr_autopilot.io.telemetry import Message
 from asr_autopilot.io.vehicle_messages import number
 from asr_autopilot.mavlink_numbers import (
     MavCmd,
-    MavFrame,
     MavResult,
     MessageId,
     ModeFlag,
     RepositionFlag,
     Severity,
 )
+from asr_autopilot.mission.wire import is_global, xy_from_int
 from asr_autopilot.node import standard_modes
 from asr_autopilot.node.param_stream import ParamStream
 from asr_autopilot.node.streams import Streams
@@ -33,16 +33,6 @@ from asr_autopilot.settings.params import ParamStore, UnknownParamError
 
 # common.xml MAV_CMD numbers
 ARM_FORCE_MAGIC = 21196
-#: The frames a "go here" may give its point in (latitude and longitude).
-GLOBAL_FRAMES = frozenset(
-    float(f)
-    for f in (
-        MavFrame.GLOBAL,
-        MavFrame.GLOBAL_RELATIVE_ALT,
-        MavFrame.GLOBAL_INT,
-        MavFrame.GLOBAL_RELATIVE_ALT_INT,
-    )
-)
 REPOSITION_CHANGE_MODE = int(RepositionFlag.CHANGE_MODE)
 
 
@@ -250,17 +240,19 @@ class GcsProtocol:
         (MAV_DO_REPOSITION_FLAGS_CHANGE_MODE) lets it select GUIDED; without it the
         robot must be in GUIDED already."""
         frame = p.get("frame")
-        if frame is not None and frame not in GLOBAL_FRAMES:
+        if frame is not None and not is_global(frame):
             return int(MavResult.DENIED), [
                 telemetry.statustext(Severity.WARNING, "Go here: want a global frame")
             ]
-        scale = 1e-7 if frame is not None else 1.0
         flags = p["p2"] if math.isfinite(p["p2"]) else 0.0
         if not int(flags) & REPOSITION_CHANGE_MODE and self.supervisor.mode is not Mode.GUIDED:
             return int(MavResult.DENIED), [
                 telemetry.statustext(Severity.WARNING, "Go here: not in GUIDED (param2 bit 0)")
             ]
-        result, messages = self._outcome(self.vehicle.reposition(p["p5"] * scale, p["p6"] * scale))
+        lat_lon = (p["p5"], p["p6"])
+        if frame is not None:
+            lat_lon = (xy_from_int(p["p5"], int(frame)), xy_from_int(p["p6"], int(frame)))
+        result, messages = self._outcome(self.vehicle.reposition(*lat_lon))
         if result == int(MavResult.ACCEPTED):
             self._paused = None
             messages.append(self._current_mode())

@@ -59,13 +59,13 @@ from asr_autopilot.mavlink_numbers import Severity
 from asr_autopilot.mission.commands import MissionCommandT, command_from_item, commands_from_items
 from asr_autopilot.mission.fence import Fence, LocalFence, check_fence, within_geofence
 from asr_autopilot.mission.items import (
-    GLOBAL_FRAMES,
     POSITION_COMMANDS,
     MissionItem,
     MissionItemError,
 )
 from asr_autopilot.mission.protocol import MissionServer, Outgoing, Peer
 from asr_autopilot.mission.reach import ReachLimit, check_reach
+from asr_autopilot.mission.wire import is_global
 from asr_autopilot.node.gcs import addressed_to
 
 log = logging.getLogger(__name__)
@@ -174,7 +174,7 @@ class Reach:
 
 
 def _global_point(item: MissionItem) -> bool:
-    return item.command in POSITION_COMMANDS and item.frame in GLOBAL_FRAMES
+    return item.command in POSITION_COMMANDS and is_global(item.frame)
 
 
 @dataclass(frozen=True)

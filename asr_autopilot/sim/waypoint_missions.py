@@ -10,6 +10,7 @@ from asr_autopilot.geodesy import ned_to_geodetic
 from asr_autopilot.guidance.trajectory import Path as RefPath
 from asr_autopilot.mavlink_numbers import MavFrame, MissionCommand
 from asr_autopilot.mission.items import MissionItem
+from asr_autopilot.mission.wire import xy_to_int_truncated
 
 CORNER_RADIUS_M = 0.5  # config/asr.toml [guidance]
 ACCEPTANCE_M = 0.3
@@ -73,8 +74,8 @@ def mission_items(mission: WaypointMission, home: tuple[float, float]) -> list[M
                 command=MissionCommand.NAV_WAYPOINT,
                 param1=hold,
                 param2=mission.acceptance_m,
-                x=int(lat * 1e7),
-                y=int(lon * 1e7),
+                x=xy_to_int_truncated(lat, MavFrame.GLOBAL_RELATIVE_ALT_INT),
+                y=xy_to_int_truncated(lon, MavFrame.GLOBAL_RELATIVE_ALT_INT),
                 z=-0.5,
             )
         )

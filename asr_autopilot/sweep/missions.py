@@ -19,17 +19,11 @@ from asr_autopilot.geodesy import geodetic_to_ned
 from asr_autopilot.guidance.scenarios import Scenario
 from asr_autopilot.guidance.trajectory import Path as RefPath
 from asr_autopilot.guidance.trajectory import ReferenceTrajectory
-from asr_autopilot.mavlink_numbers import MavFrame, MissionCommand
-from asr_autopilot.mission.items import MissionItem
+from asr_autopilot.mavlink_numbers import MissionCommand
+from asr_autopilot.mission.items import ABSOLUTE_ALT_FRAMES, MissionItem
+from asr_autopilot.mission.wire import is_global
 from asr_autopilot.sim.waypoint_missions import ACCEPTANCE_M, WaypointMission
 
-_GLOBAL = (
-    MavFrame.GLOBAL,
-    MavFrame.GLOBAL_INT,
-    MavFrame.GLOBAL_RELATIVE_ALT,
-    MavFrame.GLOBAL_RELATIVE_ALT_INT,
-)
-_ABSOLUTE = (MavFrame.GLOBAL, MavFrame.GLOBAL_INT)
 #: Simulated seconds an offline run of a mission file gets beyond its path at the
 #: cruise speed (and its holds).
 SLACK_S = 30.0
@@ -45,7 +39,11 @@ def read_waypoints(path: Path) -> WaypointMission:
     items = list(mission.items)
     if mission.home is not None:
         home = (mission.home.lat_deg, mission.home.lon_deg)
-    elif items and items[0].command == MissionCommand.NAV_WAYPOINT and items[0].frame in _ABSOLUTE:
+    elif (
+        items
+        and items[0].command == MissionCommand.NAV_WAYPOINT
+        and items[0].frame in ABSOLUTE_ALT_FRAMES
+    ):
         first = items.pop(0)
         home = (int_to_position(first.x, first.frame), int_to_position(first.y, first.frame))
     elif items:
@@ -65,7 +63,7 @@ def read_waypoints(path: Path) -> WaypointMission:
                 where,
                 f"a sweep flies NAV_WAYPOINT items only, not command {item.command}",
             )
-        if item.frame not in _GLOBAL:
+        if not is_global(item.frame):
             raise SweepMissionError(str(path), where, f"want a global frame, got {item.frame}")
         north, east = geodetic_to_ned(*_lat_lon(item), *home)
         hold = item.param1 if math.isfinite(item.param1) and item.param1 > 0 else 0.0

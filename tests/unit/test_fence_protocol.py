@@ -180,6 +180,33 @@ def test_a_polygon_cut_short_is_refused_when_the_last_item_is_in() -> None:
     assert v.server.fence_items == old
 
 
+@pytest.mark.parametrize("frame", [MavFrame.GLOBAL_TERRAIN_ALT, MavFrame.GLOBAL_TERRAIN_ALT_INT])
+def test_a_fence_in_a_terrain_altitude_frame_is_taken_and_its_floats_scaled_by_1e7(
+    frame: int,
+) -> None:
+    """MAVLink's terrain frames are global (mission.wire): a fence in one is lat/lon. They
+    were once refused MAV_MISSION_UNSUPPORTED_FRAME, and a MISSION_ITEM's float x, y in
+    them stored unscaled (47.39 deg as the integer 47)."""
+    v = Vehicle()
+    fence = [MissionItem(**{**item_fields(i), "frame": frame}) for i in square_fence()]
+    v.send("MISSION_COUNT", count=len(fence), mission_type=FENCE)
+    for item in fence:
+        floats = {**item_fields(item), "x": item.x * 1e-7, "y": item.y * 1e-7}
+        out = v.send("MISSION_ITEM", **floats)
+    assert acks(out) == [(MissionResult.ACCEPTED, FENCE)]
+    assert v.server.fence_items == fence
+    [(name, f)] = v.send("MISSION_REQUEST", seq=4, mission_type=FENCE)
+    assert name == "mission_item"
+    assert (f["x"], f["y"]) == pytest.approx((47.3977919, 8.5455938), abs=1e-9)
+
+
+def test_a_fence_in_a_local_frame_is_refused_unsupported_frame() -> None:
+    v = Vehicle()
+    item = MissionItem(**{**item_fields(square_fence()[4]), "seq": 0, "frame": MavFrame.LOCAL_ENU})
+    v.send("MISSION_COUNT", count=1, mission_type=FENCE)
+    assert acks(v.item(item)) == [(MissionResult.UNSUPPORTED_FRAME, FENCE)]
+
+
 def test_a_mission_item_is_not_a_fence_item() -> None:
     v = Vehicle()
     v.send("MISSION_COUNT", count=1, mission_type=FENCE)

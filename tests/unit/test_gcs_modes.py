@@ -270,9 +270,26 @@ def test_go_here_takes_a_global_point_in_deg_e7(rig: Any) -> None:
     assert supervisor.mode is Mode.GUIDED
 
 
+@pytest.mark.parametrize("frame", [MavFrame.GLOBAL_TERRAIN_ALT, MavFrame.GLOBAL_TERRAIN_ALT_INT])
+def test_go_here_in_a_terrain_altitude_frame_is_a_global_point_too(rig: Any, frame: int) -> None:
+    """MAVLink's terrain frames are global (x, y degE7, mission.wire); the node once took
+    only GLOBAL, GLOBAL_INT and the RELATIVE_ALT ones and denied these "want a global frame"."""
+    protocol, supervisor, vehicle = rig
+    answer = _command_int(protocol, MavCmd.DO_REPOSITION, frame, 399600123, 1163000456, p2=1.0)
+    assert _ack(answer) == MavResult.ACCEPTED
+    assert vehicle.repositions == [pytest.approx((39.9600123, 116.3000456), abs=1e-9)]
+    assert supervisor.mode is Mode.GUIDED
+
+
 @pytest.mark.parametrize(
     ("frame", "flags", "why"),
-    [(MavFrame.LOCAL_NED, 1.0, "global frame"), (MavFrame.GLOBAL_INT, 0.0, "not in GUIDED")],
+    [
+        (MavFrame.LOCAL_NED, 1.0, "global frame"),
+        (MavFrame.LOCAL_ENU, 1.0, "global frame"),
+        (MavFrame.MISSION, 1.0, "global frame"),
+        (13, 1.0, "global frame"),  # reserved: no frame MAVLink defines
+        (MavFrame.GLOBAL_INT, 0.0, "not in GUIDED"),
+    ],
 )
 def test_go_here_in_a_local_frame_or_without_the_mode_flag_is_denied(
     rig: Any, frame: int, flags: float, why: str
