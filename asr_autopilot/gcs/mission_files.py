@@ -219,8 +219,6 @@ def position_to_int(value: float, frame: int) -> int:
         number = xy_to_int_truncated(value, frame)
     except UnknownFrameError:
         number = _raw_int(value)
-    except ValueError:
-        raise FormatError(f"{value!r} is not a finite number") from None
     if not INT32_MIN <= number <= INT32_MAX:
         unit = f" {xy_unit(frame)}" if _is_position(frame) else ""
         raise FormatError(f"{value!r}{unit} is out of range for MISSION_ITEM_INT")

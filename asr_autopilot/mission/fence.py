@@ -48,7 +48,7 @@ import numpy.typing as npt
 from asr_autopilot.geodesy import geodetic_to_ned
 from asr_autopilot.mavlink_numbers import FenceCommand, MissionResult
 from asr_autopilot.mission.items import MAX_ITEMS, MissionItem, MissionItemError
-from asr_autopilot.mission.wire import is_global
+from asr_autopilot.mission.wire import LAT_LIMIT_E7, LON_LIMIT_E7, is_global
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -307,9 +307,9 @@ def check_fence(items: Sequence[MissionItem]) -> None:
 
 def _check_lat_lon(item: MissionItem) -> None:
     seq = item.seq
-    if not -900_000_000 <= item.x <= 900_000_000:
+    if not -LAT_LIMIT_E7 <= item.x <= LAT_LIMIT_E7:
         raise MissionItemError(MissionResult.INVALID_PARAM5_X, seq, f"latitude {item.lat_deg} deg")
-    if not -1_800_000_000 <= item.y <= 1_800_000_000:
+    if not -LON_LIMIT_E7 <= item.y <= LON_LIMIT_E7:
         raise MissionItemError(MissionResult.INVALID_PARAM6_Y, seq, f"longitude {item.lon_deg} deg")
     if item.x == 0 and item.y == 0:
         raise MissionItemError(

@@ -19,7 +19,7 @@ from typing import Any
 
 from asr_autopilot.errors import AsrError
 from asr_autopilot.mavlink_numbers import MavFrame, MissionCommand, MissionResult, MissionType
-from asr_autopilot.mission.wire import e7_to_deg, is_global
+from asr_autopilot.mission.wire import LAT_LIMIT_E7, LON_LIMIT_E7, e7_to_deg, is_global
 
 #: The frames a mission item may use: global ones whose altitude is above mean sea level
 #: or home, LOCAL_NED (about home), and MISSION for the items without a position. Others
@@ -252,11 +252,11 @@ def _check_position(item: MissionItem) -> None:
             f"{MissionCommand(item.command).name} needs a position frame",
         )
     if is_global(item.frame):
-        if not -900_000_000 <= item.x <= 900_000_000:
+        if not -LAT_LIMIT_E7 <= item.x <= LAT_LIMIT_E7:
             raise MissionItemError(
                 MissionResult.INVALID_PARAM5_X, seq, f"latitude {item.lat_deg} deg"
             )
-        if not -1_800_000_000 <= item.y <= 1_800_000_000:
+        if not -LON_LIMIT_E7 <= item.y <= LON_LIMIT_E7:
             raise MissionItemError(
                 MissionResult.INVALID_PARAM6_Y, seq, f"longitude {item.lon_deg} deg"
             )

@@ -36,7 +36,7 @@ import math
 from collections.abc import Mapping
 from types import MappingProxyType
 
-from asr_autopilot.errors import AsrError
+from asr_autopilot.errors import AsrError, FormatError
 from asr_autopilot.mavlink_numbers import MavFrame
 
 
@@ -59,6 +59,11 @@ DEG_PER_E7 = 1e-7
 E4_PER_M = 1e4
 #: Metres per x, y integer unit in a local frame (1 / E4_PER_M).
 M_PER_E4 = 1e-4
+
+#: Largest magnitude of a latitude in degE7 (90 deg).
+LAT_LIMIT_E7 = 900_000_000
+#: Largest magnitude of a longitude in degE7 (180 deg).
+LON_LIMIT_E7 = 1_800_000_000
 
 #: Every MAV_FRAME common.xml defines, and what its x, y hold.
 FRAME_XY: Mapping[int, XyKind] = MappingProxyType(
@@ -151,8 +156,8 @@ def e4_to_m(e4: float) -> float:
 
 def xy_to_int(value: float, frame: int) -> int:
     """x or y as MISSION_ITEM / COMMAND_LONG carry it (deg, m, or a param) -> the int32
-    field's integer in ``frame``, to the nearest (raises UnknownFrameError, and ValueError
-    for a value that is not finite)."""
+    field's integer in ``frame``, to the nearest (raises UnknownFrameError, and FormatError,
+    a ValueError, for a value that is not finite once scaled)."""
     return _nearest(value * xy_scale(frame), value)
 
 
@@ -161,7 +166,7 @@ def xy_to_int_truncated(value: float, frame: int) -> int:
     (``int(wp.x*1.0e7)``) and QGroundControl (``param5() * 1e7`` into an int32) do."""
     scaled = value * xy_scale(frame)
     if not math.isfinite(scaled):
-        raise ValueError(f"{value!r} is not a finite number")
+        raise FormatError(f"{value!r} is not a finite number")
     return int(scaled)
 
 
@@ -173,5 +178,5 @@ def xy_from_int(number: float, frame: int) -> float:
 
 def _nearest(scaled: float, value: float) -> int:
     if not math.isfinite(scaled):
-        raise ValueError(f"{value!r} is not a finite number")
+        raise FormatError(f"{value!r} is not a finite number")
     return round(scaled)

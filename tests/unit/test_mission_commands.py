@@ -7,7 +7,7 @@ from __future__ import annotations
 import pytest
 
 from asr_autopilot.guidance.mission_runner import MissionSettings, skips_home_item
-from asr_autopilot.mavlink_numbers import MavFrame, MissionCommand
+from asr_autopilot.mavlink_numbers import MavFrame, MissionCommand, MissionResult
 from asr_autopilot.mission.commands import (
     ChangeSpeed,
     Delay,
@@ -173,3 +173,25 @@ def test_the_home_item_is_a_waypoint_with_an_amsl_altitude() -> None:
         commands_from_items([home, first]), MissionSettings(home_item="never")
     )
     assert not skips_home_item([], MissionSettings(home_item="always"))
+
+
+@pytest.mark.parametrize(
+    "frame",
+    [
+        MavFrame.LOCAL_ENU,
+        MavFrame.LOCAL_OFFSET_NED,
+        MavFrame.BODY_FRD,
+        MavFrame.GLOBAL_TERRAIN_ALT,
+        MavFrame.GLOBAL_TERRAIN_ALT_INT,
+        13,
+    ],
+)
+def test_a_mission_in_a_frame_it_may_not_use_is_refused_unsupported_frame(frame: int) -> None:
+    """MavFrame now names every MAVLink frame; a mission still takes only MISSION_FRAMES
+    (GLOBAL(_INT), GLOBAL_RELATIVE_ALT(_INT), LOCAL_NED, MISSION)."""
+    item = MissionItem(
+        seq=0, frame=frame, command=MissionCommand.NAV_WAYPOINT, x=473977419, y=85455938
+    )
+    with pytest.raises(MissionItemError, match=f"frame {frame} is not supported") as err:
+        commands_from_items([item])
+    assert err.value.result == MissionResult.UNSUPPORTED_FRAME

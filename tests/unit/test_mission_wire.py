@@ -119,6 +119,11 @@ def test_the_scales_are_those_of_the_x_y_field_descriptions(encode: Any, field: 
     assert wire.xy_scale(MavFrame.MISSION) == 1.0
 
 
+def test_the_lat_lon_limits_are_90_and_180_degrees() -> None:
+    assert wire.deg_to_e7(90.0) == wire.LAT_LIMIT_E7
+    assert wire.deg_to_e7(180.0) == wire.LON_LIMIT_E7
+
+
 def test_degrees_and_metres_encode_to_the_nearest_integer_and_back() -> None:
     assert wire.deg_to_e7(47.3977419) == 473977419
     assert wire.deg_to_e7(-122.0840575) == -1220840575
