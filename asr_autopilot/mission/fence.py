@@ -47,7 +47,8 @@ import numpy.typing as npt
 
 from asr_autopilot.geodesy import geodetic_to_ned
 from asr_autopilot.mavlink_numbers import FenceCommand, MissionResult
-from asr_autopilot.mission.items import GLOBAL_FRAMES, MAX_ITEMS, MissionItem, MissionItemError
+from asr_autopilot.mission.items import MAX_ITEMS, MissionItem, MissionItemError
+from asr_autopilot.mission.wire import LAT_LIMIT_E7, LON_LIMIT_E7, is_global
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -266,7 +267,7 @@ def check_fence_item(item: MissionItem) -> None:
         raise MissionItemError(
             MissionResult.UNSUPPORTED, seq, f"command {item.command} is not a fence item"
         ) from None
-    if item.frame not in GLOBAL_FRAMES:
+    if not is_global(item.frame):
         raise MissionItemError(
             MissionResult.UNSUPPORTED_FRAME,
             seq,
@@ -306,9 +307,9 @@ def check_fence(items: Sequence[MissionItem]) -> None:
 
 def _check_lat_lon(item: MissionItem) -> None:
     seq = item.seq
-    if not -900_000_000 <= item.x <= 900_000_000:
+    if not -LAT_LIMIT_E7 <= item.x <= LAT_LIMIT_E7:
         raise MissionItemError(MissionResult.INVALID_PARAM5_X, seq, f"latitude {item.lat_deg} deg")
-    if not -1_800_000_000 <= item.y <= 1_800_000_000:
+    if not -LON_LIMIT_E7 <= item.y <= LON_LIMIT_E7:
         raise MissionItemError(MissionResult.INVALID_PARAM6_Y, seq, f"longitude {item.lon_deg} deg")
     if item.x == 0 and item.y == 0:
         raise MissionItemError(
