@@ -46,9 +46,8 @@ import numpy.typing as npt
 from asr_autopilot.control.chain import ControlChain
 from asr_autopilot.control.mpc import MpcResult
 from asr_autopilot.estimation import NavState
-from asr_autopilot.guidance.targets import Guidance
+from asr_autopilot.guidance.modes import ModeContext, TrackMode
 from asr_autopilot.node.control_input import control_input
-from asr_autopilot.safety.supervisor import Mode
 from asr_autopilot.settings.autopilot import load_autopilot
 from asr_autopilot.settings.config import config_dir
 from asr_autopilot.settings.param_table import make_store
@@ -84,13 +83,14 @@ def flown(steps: int, path: str) -> tuple[ControlChain, list[MpcResult]]:
     mpc = params.settings("mpc")
     track = params.settings("track")
     track = type(track)(**{**track.__dict__, "path": path})
-    guidance = Guidance(params.settings("guidance"), track, mpc.dt_s, mpc.prediction_horizon)
-    guidance.start_track(0.0)
+    context = ModeContext(params.settings("guidance"), track, mpc.dt_s, mpc.prediction_horizon)
+    guidance = TrackMode(context)
+    guidance.start(0.0, _nav(np.zeros(5)))
     x = np.zeros(5)
     results = []
     for k in range(steps):
         nav = _nav(x)
-        target = guidance.target(Mode.TRACK, k * mpc.dt_s, nav)
+        target = guidance.target(k * mpc.dt_s, nav)
         assert target is not None
         result = chain.step(control_input(nav), target.window).mpc
         assert result is not None

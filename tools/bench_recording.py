@@ -5,7 +5,7 @@
 
 One step is the node's work for a TRACK step, from the node's own parts built as
 :class:`~asr_autopilot.node.node.Node` builds them (config/autopilot.toml): the
-reference window (Guidance), the MPC -> allocation -> PWM chain (ControlChain), the
+reference window (TRACK mode), the MPC -> allocation -> PWM chain (ControlChain), the
 reference point behind NAV_CONTROLLER_OUTPUT (the path search), the next step's
 linearisation (``prepare``) and, in the recorded runs, ``Recording.truth`` (as a SITL's
 SIM_STATE) and ``Recording.step`` with a home (so the map is logged too) to an .rrd in
@@ -35,10 +35,9 @@ import numpy as np
 from asr_autopilot.control.chain import ControlChain
 from asr_autopilot.estimation import NavState
 from asr_autopilot.estimation.navigator import Home
-from asr_autopilot.guidance.targets import Guidance
+from asr_autopilot.guidance.modes import ModeContext, TrackMode
 from asr_autopilot.io.recording import Recording
 from asr_autopilot.node.control_input import control_input
-from asr_autopilot.safety.supervisor import Mode
 from asr_autopilot.settings.autopilot import AutopilotConfig, load_autopilot
 from asr_autopilot.settings.config import config_dir
 from asr_autopilot.settings.param_table import make_store
@@ -78,8 +77,9 @@ def run(config: AutopilotConfig, path: str, steps: int, rrd: Path | None) -> lis
     mpc = params.settings("mpc")
     track = params.settings("track")
     track = type(track)(**{**track.__dict__, "path": path})
-    guidance = Guidance(params.settings("guidance"), track, mpc.dt_s, mpc.prediction_horizon)
-    guidance.start_track(0.0)
+    context = ModeContext(params.settings("guidance"), track, mpc.dt_s, mpc.prediction_horizon)
+    guidance = TrackMode(context)
+    guidance.start(0.0, _nav(np.zeros(5)))
     recording = None if rrd is None else Recording(c.vehicle, rrd=rrd)
     x = np.zeros(5)
     times: list[float] = []
@@ -87,7 +87,7 @@ def run(config: AutopilotConfig, path: str, steps: int, rrd: Path | None) -> lis
         t_s = k * mpc.dt_s
         start = time.perf_counter()
         nav = _nav(x)
-        target = guidance.target(Mode.TRACK, t_s, nav)
+        target = guidance.target(t_s, nav)
         assert target is not None
         command = chain.step(control_input(nav), target.window)
         _ = target.cross_track_m  # NAV_CONTROLLER_OUTPUT's, computed after the override

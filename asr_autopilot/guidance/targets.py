@@ -1,10 +1,8 @@
-"""Modes -> the MPC's reference window, and what NAV_CONTROLLER_OUTPUT reports.
+"""The MPC's reference window of a step, and what NAV_CONTROLLER_OUTPUT reports.
 
-HOLD keeps the pose it was entered with: every row of the window is that position and
-heading at rest. TRACK follows one of the paper's trajectories (eqs. 14-17 cases of
-Section IV), about home, its reference point starting when TRACK starts. MISSION
-follows the trajectory the mission layer hands in (:meth:`Guidance.start_mission`).
-Pure: vehicle time in, arrays out.
+:class:`Target` is what every mode (:mod:`asr_autopilot.guidance.modes`) hands the
+controller; :func:`crabbed` flies a path's rows in a current; :func:`hold_target` is a
+pose held at rest. Pure: arrays in, arrays out.
 """
 
 from __future__ import annotations
@@ -19,15 +17,9 @@ import numpy.typing as npt
 
 from asr_autopilot.angles import wrap_pi
 from asr_autopilot.estimation import NavState
-from asr_autopilot.guidance.scenarios import make_scenario
-from asr_autopilot.guidance.settings import GuidanceSettings, TrackSettings
-from asr_autopilot.guidance.trajectory import Path, ReferenceTrajectory
-from asr_autopilot.safety.supervisor import Mode
+from asr_autopilot.guidance.trajectory import Path
 
 FloatArray = npt.NDArray[np.float64]
-
-#: A point to go to closer than this is held where the robot is, m.
-GOTO_MIN_M = 0.05
 
 
 @dataclass(frozen=True)
@@ -86,85 +78,6 @@ class Target:
         return self.report.bearing_rad
 
 
-class Guidance:
-    """The reference source of each mode."""
-
-    def __init__(
-        self, guidance: GuidanceSettings, track: TrackSettings, dt_s: float, horizon: int
-    ) -> None:
-        self.guidance = guidance
-        self.track_settings = track
-        self.dt_s = dt_s
-        self.horizon = horizon
-        self._hold: FloatArray | None = None
-        self._track: ReferenceTrajectory | None = None
-        self._mission: ReferenceTrajectory | None = None
-        self._goto: ReferenceTrajectory | None = None
-
-    def reconfigure(self, guidance: GuidanceSettings, track: TrackSettings, horizon: int) -> None:
-        """New settings; a running TRACK keeps its trajectory until it is started again."""
-        self.guidance, self.track_settings, self.horizon = guidance, track, horizon
-
-    def start_hold(self, nav: NavState) -> None:
-        """Hold the pose of ``nav`` from now on."""
-        self._hold = np.array([nav.north_m, nav.east_m, nav.yaw_rad, 0.0, 0.0])
-
-    def start_track(self, t_s: float) -> None:
-        """Start the configured trajectory at vehicle time ``t_s``."""
-        scenario = make_scenario(
-            self.track_settings.path,
-            self.guidance.cruise_speed_m_s,
-            self.guidance.corner_radius_m,
-        )
-        base = scenario.trajectory
-        self._track = ReferenceTrajectory(base.path, base.speed_m_s, start_time_s=t_s)
-
-    def start_goto(self, nav: NavState, t_s: float, north_m: float, east_m: float) -> None:
-        """From where ``nav`` is to (north_m, east_m) at the cruise speed from ``t_s``,
-        then hold there with zero speed (GUIDED's "go here", RTL's home). A point closer
-        than :data:`GOTO_MIN_M` is held where the robot is."""
-        start = (nav.north_m, nav.east_m)
-        if math.hypot(north_m - start[0], east_m - start[1]) < GOTO_MIN_M:
-            self._goto = None
-            self.start_hold(nav)
-            return
-        path = Path.line(start, (north_m, east_m))
-        self._goto = ReferenceTrajectory(path, self.guidance.cruise_speed_m_s, start_time_s=t_s)
-
-    def start_mission(self, trajectory: ReferenceTrajectory | None) -> None:
-        """The trajectory MISSION follows (None: no mission)."""
-        self._mission = trajectory
-
-    def target(self, mode: Mode, t_s: float, nav: NavState) -> Target | None:
-        """The reference of ``mode`` at ``t_s`` (None: nothing to follow)."""
-        going = mode in (Mode.GUIDED, Mode.RTL)
-        if mode is Mode.HOLD or (going and self._goto is None):
-            if self._hold is None:
-                self.start_hold(nav)
-            assert self._hold is not None
-            return self._hold_target(self._hold, nav)
-        trajectories = {Mode.TRACK: self._track, Mode.MISSION: self._mission}
-        trajectory = self._goto if going else trajectories.get(mode)
-        if trajectory is None:
-            return None
-        drift = nav.drift_m_s()
-        window = crabbed(trajectory.window(t_s, self.dt_s, self.horizon), drift)
-
-        def report() -> TargetReport:
-            now = crabbed(trajectory.at(t_s)[None, :], drift)[0]
-            projection = trajectory.path.nearest(nav.north_m, nav.east_m)
-            return _report(now, projection.cross_track_m, nav)
-
-        return Target(window, report, trajectory.path)
-
-    def _hold_target(self, hold: FloatArray, nav: NavState) -> Target:
-        window = np.tile(hold, (self.horizon, 1))
-        dn, de = nav.north_m - hold[0], nav.east_m - hold[1]
-        # Across the held heading, positive to starboard, as for a path.
-        cross = -math.sin(hold[2]) * dn + math.cos(hold[2]) * de
-        return _target(window, hold.copy(), cross, nav)
-
-
 def crabbed(rows: FloatArray, drift_m_s: FloatArray) -> FloatArray:
     """Reference rows flown in a current: the heading and the speed through the water
     that make the ground velocity the path's (an offset-free reference).
@@ -189,13 +102,19 @@ def crabbed(rows: FloatArray, drift_m_s: FloatArray) -> FloatArray:
     return out
 
 
-def _target(window: FloatArray, now: FloatArray, cross_track_m: float, nav: NavState) -> Target:
-    """A target whose report is known already (cheap to compute: no path search)."""
-    report = _report(now, cross_track_m, nav)
-    return Target(window, lambda: report)
+def hold_target(hold: FloatArray, horizon: int, nav: NavState) -> Target:
+    """The pose ``hold`` [north_m, east_m, yaw_rad, 0, 0] held at rest over ``horizon``
+    rows; its report is known at once (no path to search)."""
+    window = np.tile(hold, (horizon, 1))
+    dn, de = nav.north_m - hold[0], nav.east_m - hold[1]
+    # Across the held heading, positive to starboard, as for a path.
+    cross = -math.sin(hold[2]) * dn + math.cos(hold[2]) * de
+    made = report(hold.copy(), cross, nav)
+    return Target(window, lambda: made)
 
 
-def _report(now: FloatArray, cross_track_m: float, nav: NavState) -> TargetReport:
+def report(now: FloatArray, cross_track_m: float, nav: NavState) -> TargetReport:
+    """The report of reference state ``now`` for the robot at ``nav``."""
     dn, de = float(now[0]) - nav.north_m, float(now[1]) - nav.east_m
     return TargetReport(
         now=now,

@@ -1,11 +1,13 @@
-"""The node's missions: the protocol on the GCS link, the store, and MISSION mode.
+"""The node's missions: the mission in force, its store, and MISSION's events.
 
-:class:`Missions` joins the pure parts (:mod:`asr_autopilot.mission`): it answers the
-mission messages of the GCS link (on wall-clock time: transfers are about the link),
-stores every accepted mission before it is put in force, starts MISSION from the
-current item and turns the runner's events into MAVLink: MISSION_ITEM_REACHED,
-MISSION_CURRENT (on change and at 1 Hz of vehicle time) and a STATUSTEXT when the
-mission ends.
+:class:`Missions` joins the pure parts (:mod:`asr_autopilot.mission`): it stores every
+accepted mission before it is put in force, keeps its current item, and turns the
+flight's events into MAVLink: MISSION_ITEM_REACHED, MISSION_CURRENT (on change and at
+1 Hz of vehicle time) and a STATUSTEXT when the mission ends. The transfers on the GCS
+link are :mod:`.mission_transfer`'s; the flight is MISSION mode's
+(:class:`~asr_autopilot.guidance.modes.MissionMode`), which reads the mission from here
+(:class:`~asr_autopilot.guidance.modes.MissionSource`) and is restarted from here
+(:class:`Flight`) when the current item or the mission changes.
 
 The store, the protocol and downloads keep the wire items exactly as uploaded; the
 runner flies typed commands (:mod:`asr_autopilot.mission.commands`), converted here once
@@ -16,66 +18,45 @@ The fence (MAV_MISSION_TYPE_FENCE) is uploaded, stored (``fence.json`` beside
 same way; :meth:`Missions.fence_clearance_m` places it about home once home is known and
 tells the geofence failsafe how far inside it (or outside) the robot is.
 
-An uploaded item whose point lies at or beyond ``[mission] max_distance_m`` from home (0:
-the geofence radius in force) is refused with MAV_MISSION_INVALID and a STATUSTEXT
-(:mod:`asr_autopilot.mission.reach`; the uploaded home item, not flown, is not
-measured). A global item uploaded before home is known cannot be measured yet: the
-upload is accepted with a STATUSTEXT saying so, and the mission is measured when MISSION
-is asked for (:meth:`Missions.available`), once home is known; MISSION cannot be
-selected before that anyway. Refusing such uploads outright, as a "go here" before home
-is, would refuse every mission a ground station sends on connecting, before the first
-fixes. The same check at MISSION also catches a mission stored by an earlier run about
-another home, and a limit lowered since the upload.
+Items too far from home are refused at upload (:class:`~.mission_transfer.Reach`); a
+global item uploaded before home is known is measured when MISSION is asked for
+(:meth:`Missions.available`), once home is known; MISSION cannot be selected before
+that anyway. Refusing such uploads outright, as a "go here" before home is, would refuse
+every mission a ground station sends on connecting, before the first fixes. The same
+check at MISSION also catches a mission stored by an earlier run about another home, and
+a limit lowered since the upload.
 """
 
 from __future__ import annotations
 
 import logging
-import math
-from collections.abc import Callable
-from dataclasses import dataclass
+from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Protocol
 
-import numpy as np
-import numpy.typing as npt
-
-from asr_autopilot.angles import wrap_pi
 from asr_autopilot.estimation import NavState
 from asr_autopilot.estimation.navigator import Home
 from asr_autopilot.guidance.mission_runner import (
+    Event,
     EventKind,
-    MissionRunner,
     MissionSettings,
-    ned_of,
     skips_home_item,
 )
-from asr_autopilot.guidance.targets import Target, TargetReport, crabbed
-from asr_autopilot.guidance.trajectory import Path as GuidancePath
 from asr_autopilot.io import telemetry
 from asr_autopilot.io.mavlink_io import Incoming
 from asr_autopilot.io.mission_store import FENCE_FILE_MAX_BYTES, MissionStore
 from asr_autopilot.io.telemetry import Message
 from asr_autopilot.mavlink_numbers import Severity
-from asr_autopilot.mission.commands import MissionCommandT, command_from_item, commands_from_items
+from asr_autopilot.mission.commands import MissionCommandT, commands_from_items
 from asr_autopilot.mission.fence import Fence, LocalFence, check_fence, within_geofence
-from asr_autopilot.mission.items import (
-    GLOBAL_FRAMES,
-    POSITION_COMMANDS,
-    MissionItem,
-    MissionItemError,
-)
-from asr_autopilot.mission.protocol import MissionServer, Outgoing, Peer
-from asr_autopilot.mission.reach import ReachLimit, check_reach
-from asr_autopilot.node.gcs import addressed_to
+from asr_autopilot.mission.items import MissionItem
+from asr_autopilot.mission.reach import ReachLimit
+from asr_autopilot.node.mission_transfer import MissionTransfer, Reach
 
 log = logging.getLogger(__name__)
 
-FloatArray = npt.NDArray[np.float64]
-
 #: MISSION_CURRENT period, s of vehicle time.
 CURRENT_PERIOD_S = 1.0
-#: Said with the ACK of an upload some of whose points cannot be measured yet.
-UNMEASURED_TEXT = "No home yet: item distances checked at MISSION"
 
 
 def fence_path(mission_path: Path) -> Path:
@@ -115,77 +96,25 @@ class FenceInForce:
         return self._placed[1]
 
 
-def _no_home() -> Home | None:
-    return None
+class Flight(Protocol):
+    """What the store asks of MISSION's flight (a
+    :class:`~asr_autopilot.guidance.modes.MissionMode`)."""
+
+    @property
+    def ended(self) -> bool:
+        """The run in progress has flown the whole mission."""
+
+    def restart(self) -> None:
+        """A new run from the current item at the next step."""
 
 
-def _no_geofence_m() -> float:
-    return 0.0
+class NotFlying:
+    """No flight attached yet: nothing has ended, nothing to restart."""
 
+    ended = False
 
-class Reach:
-    """How far from home mission items may lie, and the home they are measured from.
-
-    ``home`` and ``geofence_radius_m`` are read when an item is checked: the node's home
-    (None until it is known) and the geofence radius in force (FS_FENCE_R, which a
-    PARAM_SET changes). Until they are given, no home is known and no geofence is set.
-    """
-
-    def __init__(self, settings: MissionSettings) -> None:
-        self.settings = settings
-        self.home: Callable[[], Home | None] = _no_home
-        self.geofence_radius_m: Callable[[], float] = _no_geofence_m
-
-    def limit(self) -> ReachLimit:
-        """``[mission] max_distance_m``, or the geofence radius when that is 0."""
-        own_m = self.settings.max_distance_m
-        if own_m > 0.0:
-            return ReachLimit(own_m, "[mission] max_distance_m")
-        return ReachLimit(self.geofence_radius_m(), "FS_FENCE_R (geofence radius)")
-
-    def home_lat_lon(self) -> tuple[float, float] | None:
-        home = self.home()
-        return None if home is None else (home.lat_deg, home.lon_deg)
-
-    def check_item(self, item: MissionItem) -> None:
-        """An uploaded item (already found well-formed): refused if it lies too far."""
-        if not self._is_home_item(item):
-            check_reach(item, self.home_lat_lon(), self.limit())
-
-    def first_too_far(self, items: list[MissionItem]) -> MissionItemError | None:
-        """Why the first item of ``items`` lying too far is refused (None: none does)."""
-        for item in items:
-            try:
-                self.check_item(item)
-            except MissionItemError as err:
-                return err
-        return None
-
-    def unmeasured(self, items: list[MissionItem]) -> bool:
-        """Some item flies to a global point while home is not known to measure it from."""
-        if self.home() is None:
-            return any(_global_point(item) and not self._is_home_item(item) for item in items)
-        return False
-
-    def _is_home_item(self, item: MissionItem) -> bool:
-        """Item 0 as the home an ArduPilot-style ground station uploads: not flown, so
-        not measured (``[mission] home_item``)."""
-        return item.seq == 0 and skips_home_item([command_from_item(item)], self.settings)
-
-
-def _global_point(item: MissionItem) -> bool:
-    return item.command in POSITION_COMMANDS and item.frame in GLOBAL_FRAMES
-
-
-@dataclass(frozen=True)
-class MissionReference:
-    """What MISSION mode follows this step."""
-
-    window: FloatArray
-    now: FloatArray
-    cross_track_m: float
-    path: GuidancePath | None = None
-    """The whole path of the leg being flown."""
+    def restart(self) -> None:
+        """Nothing to restart."""
 
 
 class Missions:
@@ -197,7 +126,6 @@ class Missions:
         settings: MissionSettings,
         system_id: int,
         component_id: int,
-        dt_s: float,
     ) -> None:
         self.store = MissionStore(store_path)
         items = self.store.load()
@@ -207,18 +135,20 @@ class Missions:
         """The mission in force as the runner flies it (``server.items`` converted)."""
         self.fence = FenceInForce(None if store_path is None else fence_path(store_path))
         self.reach = Reach(settings)
-        self.server = MissionServer(
+        self.transfer = MissionTransfer(
             items,
             self._commit,
-            fence_items=self.fence.items,
-            commit_fence=self.fence.commit,
-            check_mission_item=self.reach.check_item,
+            self.fence.items,
+            self.fence.commit,
+            self.reach,
+            system_id,
+            component_id,
         )
+        self.server = self.transfer.server
         self.settings = settings
-        self.system_id = system_id
-        self.component_id = component_id
-        self.dt_s = dt_s
-        self.runner: MissionRunner | None = None
+        self.flight: Flight = NotFlying()
+        """MISSION's flight, restarted when the current item or the mission changes
+        (the node attaches its :class:`~asr_autopilot.guidance.modes.MissionMode`)."""
         self._version = self.server.version
         self._uploads = self.server.counters["uploads"]
         self._next_current_s = 0.0
@@ -237,28 +167,20 @@ class Missions:
 
     # ---------------------------------------------------------------- link
     def handle(self, msg: Incoming, now_s: float) -> list[Message]:
-        """Answer a mission message from the GCS link (anything else: nothing)."""
-        fields = msg.fields
-        if not addressed_to(fields, self.system_id, self.component_id):
-            return []
-        uploads = self.server.counters["uploads"]
-        out = self.server.handle(msg.type, fields, Peer(msg.src_system, msg.src_component), now_s)
-        if self.server.counters["uploads"] != uploads and self.reach.unmeasured(self.items):
-            # Before the ACK, so that a client reading the ACK finds it already there.
-            out.insert(0, ("statustext", {"severity": Severity.NOTICE, "text": UNMEASURED_TEXT}))
-        return self._encode(out) + self._changed()
+        """Answer a mission message from the GCS link (:class:`MissionTransfer`), then
+        MISSION_CURRENT if the mission or its current item changed."""
+        return self.transfer.handle(msg, now_s) + self._changed()
 
     def poll(self, now_s: float) -> list[Message]:
         """Retries and timeouts of a transfer in progress (wall clock)."""
-        return self._encode(self.server.poll(now_s))
+        return self.transfer.poll(now_s)
 
     def set_current(self, seq: int) -> bool:
         """MAV_CMD_DO_SET_MISSION_CURRENT: False if there is no such item."""
         if not self.server.set_current(seq):
             return False
         self.pending += self._changed()
-        if self.runner is not None:
-            self.runner = None  # MISSION restarts from the new current item next step
+        self.flight.restart()  # MISSION restarts from the new current item next step
         return True
 
     def fence_clearance_m(self, nav: NavState, home: Home | None) -> float | None:
@@ -313,49 +235,32 @@ class Missions:
         return 1 if skips_home_item(self.commands, self.settings) else 0
 
     # -------------------------------------------------------------- flying
-    def start(self) -> None:
-        """MISSION (re)starts from the current item at the next step."""
-        self.runner = None
-
     def begin(self, first_item: int) -> bool:
         """MAV_CMD_MISSION_START (once MISSION is selected): fly from ``first_item``;
         with 0, go on from the current item, or, once the mission has ended, start it
         again from its first item. False if there is no such item."""
         if first_item > 0:
             return self.set_current(first_item)
-        if self.runner is not None and self.runner.ended:
+        if self.flight.ended:
             if self.available():
                 self.server.set_current(self._first_item())
                 self.pending += self._changed()
-            self.runner = None
+            self.flight.restart()
         return True
 
-    def reference(
-        self,
-        t_s: float,
-        nav: NavState,
-        home: tuple[float, float],
-        cruise_speed_m_s: float,
-        corner_radius_m: float,
-        horizon: int,
-    ) -> MissionReference | None:
-        """MISSION's reference this step (None: no mission in force)."""
-        if not self.commands:
-            return None
-        if self.runner is None:
-            log.info("mission: flying from item %d of %d", self.server.current, len(self.commands))
-            self.runner = MissionRunner(
-                commands=list(self.commands),
-                to_ned=ned_of(*home),
-                settings=self.settings,
-                cruise_speed_m_s=cruise_speed_m_s,
-                corner_radius_m=corner_radius_m,
-                dt_s=self.dt_s,
-                horizon=horizon,
-                current=self.server.current,
-            )
-        runner = self.runner
-        window, events = runner.step(t_s, nav.north_m, nav.east_m, nav.yaw_rad)
+    # --------------------------------- what MISSION reads (guidance.modes.MissionSource)
+    @property
+    def current(self) -> int:
+        """The current item, where a new run starts."""
+        return self.server.current
+
+    def flying_from(self, current: int, total: int) -> None:
+        """A new run starts at item ``current`` of ``total``."""
+        log.info("mission: flying from item %d of %d", current, total)
+
+    def flown(self, events: Sequence[Event], t_s: float) -> None:
+        """The runner's events of the step at ``t_s`` as MAVLink: MISSION_ITEM_REACHED,
+        the current item, a STATUSTEXT when the mission ends; MISSION_CURRENT on change."""
         for event in events:
             log.info("mission: %s %d at %.2f s", event.kind.value, event.seq, t_s)
             if event.kind is EventKind.REACHED:
@@ -365,32 +270,6 @@ class Missions:
             elif event.kind is EventKind.ENDED:
                 self.pending.append(telemetry.statustext(Severity.INFO, "Mission complete"))
         self.pending += self._changed()
-        now, cross = runner.reference_now(t_s, nav.north_m, nav.east_m, nav.yaw_rad)
-        return MissionReference(window, now, cross, runner.path)
-
-    def target(
-        self,
-        t_s: float,
-        nav: NavState,
-        home: tuple[float, float],
-        cruise_speed_m_s: float,
-        corner_radius_m: float,
-        horizon: int,
-    ) -> Target | None:
-        """MISSION's :class:`Target` this step, crabbed like TRACK's (None: no mission)."""
-        ref = self.reference(t_s, nav, home, cruise_speed_m_s, corner_radius_m, horizon)
-        if ref is None:
-            return None
-        drift = nav.drift_m_s()
-        now = crabbed(ref.now[None, :], drift)[0]
-        dn, de = float(now[0]) - nav.north_m, float(now[1]) - nav.east_m
-        report = TargetReport(
-            now=now,
-            cross_track_m=ref.cross_track_m,
-            distance_m=math.hypot(dn, de),
-            bearing_rad=wrap_pi(math.atan2(de, dn)),
-        )
-        return Target(crabbed(ref.window, drift), lambda: report, ref.path)
 
     def telemetry(self, t_s: float) -> list[Message]:
         """Event messages of this step, and MISSION_CURRENT once a second."""
@@ -418,18 +297,8 @@ class Missions:
         uploads = self.server.counters["uploads"]
         if uploads != self._uploads:  # a mission uploaded (the same one too): flown anew
             self._uploads = uploads
-            self.runner = None
+            self.flight.restart()
         return [self._current_message()]
 
     def _current_message(self) -> Message:
         return ("mission_current", {"seq": self.server.current, "total": len(self.server.items)})
-
-    def _encode(self, out: list[Outgoing]) -> list[Message]:
-        """The protocol's answers as the node sends them (STATUSTEXT cut to one message)."""
-        encoded: list[Message] = []
-        for name, f in out:
-            if name == "statustext":
-                encoded.append(telemetry.statustext(int(f["severity"]), str(f["text"])))
-            else:
-                encoded.append((name, f))
-        return encoded

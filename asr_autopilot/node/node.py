@@ -3,7 +3,7 @@
 One pass of the loop (every T = ``mpc.dt_s`` of *vehicle* time)::
 
     sensor samples -> Navigator (EKF, depth) -> Supervisor (modes, failsafes)
-      -> Guidance (reference window) -> ControlChain (MPC -> allocation -> PWM)
+      -> the mode's room (reference window) -> ControlChain (MPC -> allocation -> PWM)
       -> RC_CHANNELS_OVERRIDE on the thruster channels; telemetry to the GCS
 
 Time is the vehicle's. Control instants are the multiples of T; the step for instant
@@ -15,10 +15,13 @@ applies the command from t on. The wall clock only drives heartbeats, link watch
 reconnection and stream requests: when the vehicle goes silent there is no vehicle
 time, so the watchdog steps the supervisor (link down: thrusters neutral) by itself.
 
-:class:`Node` is the wiring and the loop's order; each side has its own module: the
-vehicle's time in :mod:`.clock`, the vehicle link in :mod:`.vehicle_side`, the GCS link
-in :mod:`.gcs_side` (commands and parameters :mod:`.gcs`, missions :mod:`.missions`),
-each mode's reference in :mod:`.references`, the telemetry in :mod:`.reports`.
+:class:`Node` is the wiring and the loop's order; its parts are built by :mod:`.build`
+and each side has its own module: the vehicle's time in :mod:`.clock`, the vehicle link
+in :mod:`.vehicle_side`, the GCS link in :mod:`.gcs_side` (routed by :mod:`.gcs` to
+commands :mod:`.commands`, modes :mod:`.modes`, parameters :mod:`.param_protocol`, and
+the mission protocol :mod:`.mission_transfer`), the mission in force in
+:mod:`.missions`, each mode's reference looked up in :mod:`.references`, the telemetry
+in :mod:`.reports`.
 """
 
 from __future__ import annotations
@@ -32,23 +35,21 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from asr_autopilot.control.chain import Command, ControlChain
+from asr_autopilot.control.chain import Command
 from asr_autopilot.estimation import NavState
-from asr_autopilot.estimation.navigator import Navigator
 from asr_autopilot.estimation.samples import BatterySample
-from asr_autopilot.guidance.targets import Guidance, Target
+from asr_autopilot.guidance.targets import Target
 from asr_autopilot.io import telemetry
 from asr_autopilot.io.links import Link, wait_any
 from asr_autopilot.io.systemd import SystemdNotifier
 from asr_autopilot.io.telemetry import Message
 from asr_autopilot.mavlink_numbers import MavResult, MavState
+from asr_autopilot.node import build
 from asr_autopilot.node.clock import VehicleClock
 from asr_autopilot.node.control_input import control_input
 from asr_autopilot.node.cpu_load import CpuLoad
 from asr_autopilot.node.gcs import GcsProtocol
 from asr_autopilot.node.gcs_side import GcsSide
-from asr_autopilot.node.manual import ManualControl
-from asr_autopilot.node.missions import Missions
 from asr_autopilot.node.param_wiring import ParamWiring
 from asr_autopilot.node.references import References
 from asr_autopilot.node.reports import Reports
@@ -94,34 +95,16 @@ class Node:
         self.gcs = gcs
         self.params = params
         self.clock = clock
-        c = config.controller
-        self.dt_s = c.mpc.dt_s
-        self.nav = Navigator(
-            c.vehicle.model, params.settings("ekf"), config.depth, config.vehicle_io, config.home
-        )
-        self.chain = ControlChain(
-            c.vehicle,
-            params.settings("mpc"),
-            params.settings("adaptive"),
-            params.settings("ekf").sway_model(),
-        )
-        self.guidance = Guidance(
-            params.settings("guidance"),
-            params.settings("track"),
-            self.dt_s,
-            params.settings("mpc").prediction_horizon,
-        )
+        self.dt_s = config.controller.mpc.dt_s
+        self.nav = build.navigator(config, params)
+        self.chain = build.control_chain(config, params)
+        self.mode_context = build.mode_context(config, params)
         self.supervisor = Supervisor(params.settings("failsafe"))
         self.streams = Streams(config.telemetry, self.dt_s)
+        self.missions = build.missions(config, mission_path, self.nav, self.supervisor)
+        self.modes = build.mode_table(self.mode_context, self.missions, self.nav)
+        self.references = References(self.modes, self.missions, self.nav)
         links = config.links
-        self.missions = Missions(
-            mission_path, config.mission, links.gcs_system_id, links.gcs_component_id, self.dt_s
-        )
-        # Uploads are measured from home, within the geofence radius ([mission]).
-        self.missions.measure_from(
-            lambda: self.nav.home, lambda: self.supervisor.settings.geofence_radius_m
-        )
-        self.references = References(self.guidance, self.missions, self.nav)
         self.protocol = GcsProtocol(
             self.supervisor,
             params,
@@ -129,11 +112,13 @@ class Node:
             self,
             links.gcs_system_id,
             links.gcs_component_id,
-            uid=int.from_bytes(b"asr-auto", "big"),
+            uid=build.UID,
         )
-        manual = ManualControl(config.manual, c.mpc.tau_min, c.mpc.tau_max, links.gcs_system_id)
+        manual = build.manual_control(config)
         self.gcs_side = GcsSide(gcs, self.protocol, self.missions, clock, recording, manual)
-        params.on_change(ParamWiring(params, self.chain, self.guidance, self.nav, self.supervisor))
+        params.on_change(
+            ParamWiring(params, self.chain, self.mode_context, self.nav, self.supervisor)
+        )
         self.vehicle_clock = VehicleClock(self.dt_s)
         self.vehicle_side = VehicleSide(
             config,

@@ -1,4 +1,4 @@
-"""Where a parameter change goes: the MPC, guidance, the estimator or the supervisor.
+"""Where a parameter change goes: the MPC, the modes, the estimator or the supervisor.
 
 A PARAM_SET that the store accepted calls this with the section changed and its new
 settings; each part is rebuilt from the store's settings at its next step.
@@ -11,7 +11,7 @@ from typing import Any
 
 from asr_autopilot.control.chain import ControlChain
 from asr_autopilot.estimation.navigator import Navigator
-from asr_autopilot.guidance.targets import Guidance
+from asr_autopilot.guidance.modes import ModeContext
 from asr_autopilot.safety.supervisor import Supervisor
 from asr_autopilot.settings.params import ParamStore
 
@@ -25,13 +25,13 @@ class ParamWiring:
         self,
         params: ParamStore,
         chain: ControlChain,
-        guidance: Guidance,
+        modes: ModeContext,
         nav: Navigator,
         supervisor: Supervisor,
     ) -> None:
         self.params = params
         self.chain = chain
-        self.guidance = guidance
+        self.modes = modes
         self.nav = nav
         self.supervisor = supervisor
 
@@ -40,7 +40,7 @@ class ParamWiring:
         if section in ("mpc", "adaptive"):
             self.chain.reconfigure(p.settings("mpc"), p.settings("adaptive"))
         if section in ("mpc", "guidance", "track"):
-            self.guidance.reconfigure(
+            self.modes.reconfigure(
                 p.settings("guidance"), p.settings("track"), p.settings("mpc").prediction_horizon
             )
         if section == "ekf":

@@ -276,13 +276,13 @@ def test_the_node_stores_the_fence_beside_the_mission_and_reloads_it(tmp_path: P
     store = tmp_path / "mission.json"
     assert fence_path(store) == tmp_path / "fence.json"
     assert fence_path(tmp_path / "pool.json") == tmp_path / "pool.fence.json"
-    missions = Missions(store, MissionSettings(), 1, 1, 0.05)
+    missions = Missions(store, MissionSettings(), 1, 1)
     plan = read_mission(SURVEY_PLAN)
     node_upload(missions, plan.fence, FENCE)
     saved = json.loads((tmp_path / "fence.json").read_text())
     assert [row["command"] for row in saved["items"]] == [item.command for item in plan.fence]
     assert not store.exists()  # the mission was not touched
-    again = Missions(store, MissionSettings(), 1, 1, 0.05)
+    again = Missions(store, MissionSettings(), 1, 1)
     assert again.server.fence_items == plan.fence and again.server.items == []
 
 
@@ -290,7 +290,7 @@ def test_a_corrupt_fence_file_is_set_aside_and_the_robot_starts_without_a_fence(
     tmp_path: Path,
 ) -> None:
     (tmp_path / "fence.json").write_text('{"version": 1, "items": [{"seq": 3}]}')
-    missions = Missions(tmp_path / "mission.json", MissionSettings(), 1, 1, 0.05)
+    missions = Missions(tmp_path / "mission.json", MissionSettings(), 1, 1)
     assert missions.server.fence_items == []
     assert missions.fence.store.load_warning is not None
     assert "no fence" in missions.fence.store.load_warning
@@ -304,7 +304,7 @@ def nav_at(north_m: float, east_m: float) -> NavState:
 
 
 def test_the_node_tells_the_failsafe_where_the_robot_is_against_the_fence() -> None:
-    missions = Missions(None, MissionSettings(), 1, 1, 0.05)
+    missions = Missions(None, MissionSettings(), 1, 1)
     home = Home(*HOME)
     assert missions.fence_clearance_m(nav_at(0.0, 0.0), home) is None  # no fence
     plan = read_mission(SURVEY_PLAN)
@@ -337,16 +337,18 @@ def test_go_here_is_refused_outside_the_fence_or_the_radius_nan_or_before_home()
     from asr_autopilot.estimation.navigator import Navigator  # noqa: PLC0415
     from asr_autopilot.estimation.settings import HomeSettings, VehicleIoSettings  # noqa: PLC0415
     from asr_autopilot.geodesy import ned_to_geodetic  # noqa: PLC0415
+    from asr_autopilot.guidance.modes import ModeContext, ModeTable  # noqa: PLC0415
     from asr_autopilot.guidance.settings import GuidanceSettings, TrackSettings  # noqa: PLC0415
-    from asr_autopilot.guidance.targets import Guidance  # noqa: PLC0415
     from asr_autopilot.node.references import References  # noqa: PLC0415
     from asr_autopilot.vehicle.model import ModelParams  # noqa: PLC0415
 
-    missions = Missions(None, MissionSettings(), 1, 1, 0.05)
+    missions = Missions(None, MissionSettings(), 1, 1)
     nav = Navigator(
         ModelParams(), EkfSettings(), DepthFilterSettings(), VehicleIoSettings(), HomeSettings()
     )
-    refs = References(Guidance(GuidanceSettings(), TrackSettings(), 0.05, 10), missions, nav)
+    context = ModeContext(GuidanceSettings(), TrackSettings(), 0.05, 10)
+    modes = ModeTable(context, missions, lambda: None, MissionSettings())
+    refs = References(modes, missions, nav)
     inside = ned_to_geodetic(5.0, 2.0, *HOME)
     assert refs.place(*inside, 50.0) == "no home yet"
     nav.home = Home(*HOME)

@@ -11,7 +11,7 @@ import pytest
 
 from asr_autopilot.control.chain import ControlChain
 from asr_autopilot.estimation import NavState
-from asr_autopilot.guidance.targets import Guidance
+from asr_autopilot.guidance.modes import GuidedMode, ModeContext
 from asr_autopilot.mavlink_numbers import MavResult
 from asr_autopilot.node.manual import AXIS_UNUSED, ManualControl
 from asr_autopilot.safety.supervisor import FailsafeSettings, Health, Mode, Supervisor
@@ -148,23 +148,26 @@ def _nav_state(north: float, east: float, yaw: float) -> NavState:
 
 def test_go_to_flies_the_straight_line_and_holds_at_the_point() -> None:
     g = CONFIG.controller.guidance
-    guidance = Guidance(g, CONFIG.track, 0.05, MPC.prediction_horizon)
+    guided = GuidedMode(ModeContext(g, CONFIG.track, 0.05, MPC.prediction_horizon))
     here = _nav_state(1.0, 2.0, 0.0)
-    guidance.start_goto(here, 100.0, 4.0, 6.0)  # 5 m away
-    target = guidance.target(Mode.GUIDED, 100.0, here)
+    guided.go_to(4.0, 6.0)  # 5 m away
+    guided.start(100.0, here)
+    target = guided.target(100.0, here)
     assert target is not None
     row = target.now
     assert row[2] == pytest.approx(math.atan2(4.0, 3.0))  # heading along the line
-    later = guidance.target(Mode.GUIDED, 100.0 + 5.0 / g.cruise_speed_m_s + 10.0, here)
+    later = guided.target(100.0 + 5.0 / g.cruise_speed_m_s + 10.0, here)
     assert later is not None
     np.testing.assert_allclose(later.now[:2], [4.0, 6.0], atol=1e-9)
     assert later.now[3] == 0.0  # at rest at the end
 
 
 def test_a_point_where_the_robot_is_is_held_there() -> None:
-    guidance = Guidance(CONFIG.controller.guidance, CONFIG.track, 0.05, MPC.prediction_horizon)
+    context = ModeContext(CONFIG.controller.guidance, CONFIG.track, 0.05, MPC.prediction_horizon)
+    guided = GuidedMode(context)
     here = _nav_state(1.0, 2.0, 0.3)
-    guidance.start_goto(here, 0.0, 1.01, 2.0)
-    target = guidance.target(Mode.RTL, 0.0, here)
+    guided.go_to(1.01, 2.0)
+    guided.start(0.0, here)
+    target = guided.target(0.0, here)
     assert target is not None
     np.testing.assert_allclose(target.now[:3], [1.0, 2.0, 0.3])

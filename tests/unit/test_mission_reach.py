@@ -22,7 +22,8 @@ from asr_autopilot.mavlink_numbers import (
 from asr_autopilot.mission.items import MissionItem, MissionItemError, item_fields
 from asr_autopilot.mission.protocol import MissionServer, Peer
 from asr_autopilot.mission.reach import ReachLimit, check_reach, distance_from_home_m
-from asr_autopilot.node.missions import UNMEASURED_TEXT, Missions
+from asr_autopilot.node.mission_transfer import UNMEASURED_TEXT
+from asr_autopilot.node.missions import Missions
 from asr_autopilot.settings.autopilot import load_autopilot
 from asr_autopilot.settings.config import config_dir
 from tests.harness.mavlink_fuzz import wire
@@ -140,7 +141,7 @@ class Robot:
     def __init__(self, home: Home | None = KNOWN, **settings: Any) -> None:
         self.home = home
         self.geofence_radius_m = 50.0
-        self.missions = Missions(None, MissionSettings(**settings), 1, 1, 0.05)
+        self.missions = Missions(None, MissionSettings(**settings), 1, 1)
         self.missions.measure_from(lambda: self.home, lambda: self.geofence_radius_m)
 
     def send(self, name: str, **fields: Any) -> list[tuple[str, dict[str, Any]]]:

@@ -20,15 +20,15 @@ from asr_autopilot.estimation.navigator import Navigator
 from asr_autopilot.estimation.samples import AttitudeSample, BatterySample, FixSample
 from asr_autopilot.estimation.settings import HomeSettings, VehicleIoSettings
 from asr_autopilot.geodesy import geodetic_to_ned, ned_to_geodetic
+from asr_autopilot.guidance.modes import ModeContext, TrackMode
 from asr_autopilot.guidance.scenarios import make_scenario
 from asr_autopilot.guidance.settings import TrackSettings
-from asr_autopilot.guidance.targets import Guidance, crabbed
+from asr_autopilot.guidance.targets import crabbed
 from asr_autopilot.guidance.trajectory import ReferenceTrajectory
 from asr_autopilot.io import vehicle_messages
 from asr_autopilot.node.control_input import control_input
 from asr_autopilot.node.stream_requests import StreamRequests
 from asr_autopilot.node.streams import Streams
-from asr_autopilot.safety.supervisor import Mode
 from asr_autopilot.settings.autopilot import TelemetrySettings, load_autopilot
 from asr_autopilot.settings.config import config_dir, load_controller, preset_path
 from asr_autopilot.vehicle.model import SwayModel
@@ -121,10 +121,10 @@ def test_a_crabbed_reference_makes_good_the_path_over_ground(
 
 def test_the_track_target_reports_its_reference_point_and_the_cross_track_error() -> None:
     track, guidance = TrackSettings(path="rectangle"), CONTROLLER.guidance
-    g = Guidance(guidance, track, 0.05, 10)
-    g.start_track(10.0)
+    g = TrackMode(ModeContext(guidance, track, 0.05, 10))
     nav = _nav(north_m=0.4, east_m=2.1, yaw_rad=0.3, current_north_m_s=0.02, sway_m_s=0.01)
-    target = g.target(Mode.TRACK, 23.0, nav)
+    g.start(10.0, nav)
+    target = g.target(23.0, nav)
     assert target is not None
     base = make_scenario("rectangle", guidance.cruise_speed_m_s, guidance.corner_radius_m)
     want = ReferenceTrajectory(base.trajectory.path, base.trajectory.speed_m_s, 10.0)

@@ -104,9 +104,7 @@ def make_rig(config: AutopilotConfig) -> Rig:
         params.settings("ekf").sway_model(),
     )
     links = config.links
-    missions = Missions(
-        None, config.mission, links.gcs_system_id, links.gcs_component_id, c.mpc.dt_s
-    )
+    missions = Missions(None, config.mission, links.gcs_system_id, links.gcs_component_id)
     outputs = Outputs(command=chain.neutral())
     sent: list[Message] = []
     reports = Reports(
