@@ -18,6 +18,7 @@ from asr_autopilot.estimation.ekf import (
     NavState,
     continuous_dynamics,
     continuous_jacobian,
+    known_nav_state,
     predict_state,
 )
 from asr_autopilot.estimation.measurements import (
@@ -60,6 +61,7 @@ __all__ = [
     "gyro_innovation",
     "heading_from_mag",
     "heading_innovation",
+    "known_nav_state",
     "position_innovation",
     "predict_state",
 ]

@@ -103,6 +103,26 @@ class NavState:
         )
 
 
+#: NavState's fields that hold the MPC state [n, e, psi, u, r] (eq. 8), in order.
+MPC_STATE_FIELDS = ("north_m", "east_m", "yaw_rad", "surge_m_s", "yaw_rate_rad_s")
+
+
+def known_nav_state(mpc_state: FloatArray | None = None, **fields: float) -> NavState:
+    """A converged estimate known exactly: the MPC state [n, e, psi, u, r] (eq. 8) from
+    ``mpc_state``, any field given by name, every other field 0 (no uncertainty). What a
+    perfect estimator reports; the benchmarks and tests that fly the controller without a
+    filter start from it."""
+    values = dict.fromkeys(NavState.__dataclass_fields__, 0.0)
+    del values["converged"]
+    if mpc_state is not None:
+        values.update(zip(MPC_STATE_FIELDS, (float(v) for v in mpc_state), strict=True))
+    unknown = set(fields) - set(values)
+    if unknown:
+        raise TypeError(f"NavState has no field {', '.join(sorted(unknown))}")
+    values.update(fields)
+    return NavState(converged=True, **values)
+
+
 def continuous_dynamics(model: ModelParams, state: FloatArray, tau: FloatArray) -> FloatArray:
     """f(x, tau) of the EKF's process model: eq. 8 plus the current; b_g, c constant."""
     xdot = np.zeros(N_EKF_STATE)

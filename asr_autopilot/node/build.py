@@ -1,14 +1,15 @@
 """The node's parts, each built by one small function from the configuration and the
 parameter store: what :class:`~.node.Node` is made of, in the order it wires them.
 
-The control chain (:func:`control_chain`) and the modes' shared settings
-(:func:`mode_context`) are built from the parameters, which a PARAM_SET changes later
+The control parts (:func:`control_parts`: the chain and the modes' shared settings)
+are built from the parameters, which a PARAM_SET changes later
 (:class:`~.param_wiring.ParamWiring` reconfigures them); the rest from the
 configuration file.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 from asr_autopilot.control.chain import ControlChain
@@ -32,24 +33,34 @@ def navigator(config: AutopilotConfig, params: ParamStore) -> Navigator:
     )
 
 
-def control_chain(config: AutopilotConfig, params: ParamStore) -> ControlChain:
-    """MPC -> allocation -> PWM, from the parameters in force."""
-    return ControlChain(
+@dataclass(frozen=True)
+class ControlParts:
+    """The control parts built from the parameters in force: what the node, the
+    benchmarks and the tests fly."""
+
+    chain: ControlChain
+    """MPC -> allocation -> PWM."""
+    modes: ModeContext
+    """What every mode reads: guidance and track settings, T and the horizon Np."""
+
+
+def control_parts(config: AutopilotConfig, params: ParamStore) -> ControlParts:
+    """The control chain and the modes' shared settings from ``params`` (the vehicle
+    and T from ``config``, which no parameter changes)."""
+    mpc = params.settings("mpc")
+    chain = ControlChain(
         config.controller.vehicle,
-        params.settings("mpc"),
+        mpc,
         params.settings("adaptive"),
         params.settings("ekf").sway_model(),
     )
-
-
-def mode_context(config: AutopilotConfig, params: ParamStore) -> ModeContext:
-    """What every mode reads: guidance and track settings, T and the horizon Np."""
-    return ModeContext(
+    modes = ModeContext(
         params.settings("guidance"),
         params.settings("track"),
         config.controller.mpc.dt_s,
-        params.settings("mpc").prediction_horizon,
+        mpc.prediction_horizon,
     )
+    return ControlParts(chain, modes)
 
 
 def missions(

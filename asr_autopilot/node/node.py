@@ -97,8 +97,9 @@ class Node:
         self.clock = clock
         self.dt_s = config.controller.mpc.dt_s
         self.nav = build.navigator(config, params)
-        self.chain = build.control_chain(config, params)
-        self.mode_context = build.mode_context(config, params)
+        parts = build.control_parts(config, params)
+        self.chain = parts.chain
+        self.mode_context = parts.modes
         self.supervisor = Supervisor(params.settings("failsafe"))
         self.streams = Streams(config.telemetry, self.dt_s)
         self.missions = build.missions(config, mission_path, self.nav, self.supervisor)

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from asr_autopilot.control.chain import ControlChain
-from asr_autopilot.estimation import NavState
+from asr_autopilot.estimation import NavState, known_nav_state
 from asr_autopilot.guidance.modes import GuidedMode, ModeContext
 from asr_autopilot.mavlink_numbers import MavResult
 from asr_autopilot.node.manual import AXIS_UNUSED, ManualControl
@@ -141,9 +141,7 @@ def test_manual_stops_when_the_vehicle_link_is_lost_or_a_failsafe_disarms() -> N
 
 # ------------------------------------------------------------ GUIDED and RTL
 def _nav_state(north: float, east: float, yaw: float) -> NavState:
-    fields = {f.name: 0.0 for f in dataclasses.fields(NavState)}
-    fields.update(north_m=north, east_m=east, yaw_rad=yaw, converged=True)
-    return NavState(**fields)  # type: ignore[arg-type]
+    return known_nav_state(north_m=north, east_m=east, yaw_rad=yaw)
 
 
 def test_go_to_flies_the_straight_line_and_holds_at_the_point() -> None:

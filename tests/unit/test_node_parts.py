@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 from asr_autopilot.control.chain import ControlChain
 from asr_autopilot.control.mpc import IncrementalMpc
 from asr_autopilot.errors import ConfigError
-from asr_autopilot.estimation import DepthFilterSettings, EkfSettings, NavState
+from asr_autopilot.estimation import DepthFilterSettings, EkfSettings, known_nav_state
 from asr_autopilot.estimation.navigator import Navigator
 from asr_autopilot.estimation.samples import AttitudeSample, BatterySample, FixSample
 from asr_autopilot.estimation.settings import HomeSettings, VehicleIoSettings
@@ -35,12 +35,6 @@ from asr_autopilot.vehicle.model import SwayModel
 
 CONTROLLER = load_controller(preset_path("asr"))
 HOME = (39.96, 116.30)
-
-
-def _nav(**kw: float) -> NavState:
-    base = {f: 0.0 for f in NavState.__dataclass_fields__ if f != "converged"}
-    base.update(kw)
-    return NavState(converged=True, **base)
 
 
 # ---------------------------------------------------------------- vehicle_io
@@ -122,7 +116,9 @@ def test_a_crabbed_reference_makes_good_the_path_over_ground(
 def test_the_track_target_reports_its_reference_point_and_the_cross_track_error() -> None:
     track, guidance = TrackSettings(path="rectangle"), CONTROLLER.guidance
     g = TrackMode(ModeContext(guidance, track, 0.05, 10))
-    nav = _nav(north_m=0.4, east_m=2.1, yaw_rad=0.3, current_north_m_s=0.02, sway_m_s=0.01)
+    nav = known_nav_state(
+        north_m=0.4, east_m=2.1, yaw_rad=0.3, current_north_m_s=0.02, sway_m_s=0.01
+    )
     g.start(10.0, nav)
     target = g.target(23.0, nav)
     assert target is not None
@@ -319,7 +315,7 @@ def test_pulses_always_stay_inside_the_pwm_range(
     pwm = CONTROLLER.vehicle.pwm
     jets = CONTROLLER.vehicle.thrusters
     limits = ([j.max_forward_n for j in jets], [j.max_reverse_n for j in jets])
-    nav = _nav(
+    nav = known_nav_state(
         yaw_rad=yaw,
         surge_m_s=surge,
         sway_m_s=sway,
@@ -351,7 +347,7 @@ def test_the_chains_float_path_gives_the_reference_pulses_and_wrench(
     vehicle = dataclasses.replace(vehicle, thrusters=jets)
     chain = ControlChain(vehicle, CONTROLLER.mpc, CONTROLLER.adaptive)
     window = np.tile([1.0, -1.0, 0.0, 0.2, 0.0], (CONTROLLER.mpc.prediction_horizon, 1))
-    result = chain.step(control_input(_nav(surge_m_s=0.1)), window).mpc
+    result = chain.step(control_input(known_nav_state(surge_m_s=0.1)), window).mpc
     assert result is not None
     # when its wrench is replaced by 1500 seeded ones: producible, saturating on either
     # axis or both, huge, tiny and non-finite

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pytest
 
-from asr_autopilot.control.chain import Command, ControlChain
+from asr_autopilot.control.chain import Command
 from asr_autopilot.estimation.navigator import Navigator
 from asr_autopilot.estimation.samples import BatterySample
 from asr_autopilot.estimation.settings import HomeSettings
@@ -23,6 +23,7 @@ from asr_autopilot.mavlink_numbers import (
     MavState,
     SysStatusSensor,
 )
+from asr_autopilot.node import build
 from asr_autopilot.node.cpu_load import LOAD_WINDOW_S, CpuLoad
 from asr_autopilot.node.missions import Missions
 from asr_autopilot.node.reports import Reports
@@ -93,16 +94,8 @@ def rig() -> Rig:
 
 def make_rig(config: AutopilotConfig) -> Rig:
     params = make_store(config, None)
-    c = config.controller
-    nav = Navigator(
-        c.vehicle.model, params.settings("ekf"), config.depth, config.vehicle_io, config.home
-    )
-    chain = ControlChain(
-        c.vehicle,
-        params.settings("mpc"),
-        params.settings("adaptive"),
-        params.settings("ekf").sway_model(),
-    )
+    nav = build.navigator(config, params)
+    chain = build.control_parts(config, params).chain
     links = config.links
     missions = Missions(None, config.mission, links.gcs_system_id, links.gcs_component_id)
     outputs = Outputs(command=chain.neutral())
@@ -113,7 +106,7 @@ def make_rig(config: AutopilotConfig) -> Rig:
         chain,
         Supervisor(params.settings("failsafe")),
         params,
-        Streams(config.telemetry, c.mpc.dt_s),
+        Streams(config.telemetry, config.controller.mpc.dt_s),
         missions,
         links=(),
         load_permille=lambda: 123,

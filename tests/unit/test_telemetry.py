@@ -13,7 +13,7 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from asr_autopilot.errors import ConfigError
-from asr_autopilot.estimation import NavState
+from asr_autopilot.estimation import known_nav_state
 from asr_autopilot.estimation.navigator import Home
 from asr_autopilot.estimation.samples import BatterySample
 from asr_autopilot.geodesy import ned_to_geodetic
@@ -34,12 +34,6 @@ from asr_autopilot.settings.config import config_dir
 UINT16_MAX = 65535
 INT16_MAX = 32767
 HOME = Home(lat_deg=39.96, lon_deg=116.30)
-
-
-def nav_state(**kw: float) -> NavState:
-    base = {f: 0.0 for f in NavState.__dataclass_fields__ if f != "converged"}
-    base.update(kw)
-    return NavState(converged=True, **base)
 
 
 def wire(message: Message) -> dict[str, Any]:
@@ -73,7 +67,7 @@ def test_vfr_hud_fields_are_in_mavlinks_units() -> None:
     # current of 0.1 m/s to the north, 2.5 m deep and rising at 0.2 m/s, home's surface
     # 120 m above sea level, its jets at 37.4 % effort
     yaw = math.radians(100.0)
-    nav = nav_state(yaw_rad=yaw, surge_m_s=0.3, sway_m_s=0.04, current_north_m_s=0.1)
+    nav = known_nav_state(yaw_rad=yaw, surge_m_s=0.3, sway_m_s=0.04, current_north_m_s=0.1)
     f = wire(telemetry.vfr_hud(nav, 37.4, home_alt_m=120.0, depth_m=2.5, depth_rate_m_s=-0.2))
     # then airspeed is the speed through the water, groundspeed the speed over ground
     assert f["airspeed"] == pytest.approx(math.hypot(0.3, 0.04), rel=1e-6)
@@ -90,17 +84,17 @@ def test_vfr_hud_fields_are_in_mavlinks_units() -> None:
     ("yaw_deg", "heading"), [(-0.4, 0), (-90.0, 270), (179.6, 180), (-179.6, 180), (359.7, 0)]
 )
 def test_vfr_hud_heading_is_0_to_359_from_north(yaw_deg: float, heading: int) -> None:
-    nav = nav_state(yaw_rad=math.radians(yaw_deg))
+    nav = known_nav_state(yaw_rad=math.radians(yaw_deg))
     assert wire(telemetry.vfr_hud(nav, 0.0, 0.0, 0.0, 0.0))["heading"] == heading
 
 
 @pytest.mark.parametrize(("effort", "throttle"), [(-3.0, 0), (100.4, 100), (250.0, 100)])
 def test_vfr_hud_throttle_stays_in_0_to_100(effort: float, throttle: int) -> None:
-    assert wire(telemetry.vfr_hud(nav_state(), effort, 0.0, 0.0, 0.0))["throttle"] == throttle
+    assert wire(telemetry.vfr_hud(known_nav_state(), effort, 0.0, 0.0, 0.0))["throttle"] == throttle
 
 
 def test_vfr_hud_of_a_non_finite_estimate_still_encodes() -> None:
-    nav = nav_state(yaw_rad=math.nan, surge_m_s=math.inf)
+    nav = known_nav_state(yaw_rad=math.nan, surge_m_s=math.inf)
     f = wire(telemetry.vfr_hud(nav, math.nan, 10.0, math.nan, math.nan))
     assert (f["heading"], f["throttle"], f["airspeed"], f["alt"], f["climb"]) == (
         0,
@@ -117,7 +111,7 @@ def test_global_position_altitude_is_home_altitude_minus_depth() -> None:
     assert units("global_position_int")["relative_alt"] == "mm"
     # given a robot 3 m north and 4 m east of home, 2.345 m deep and descending 0.1 m/s,
     # heading 45 deg at 0.2 m/s surge, the surface at home 120 m above sea level
-    nav = nav_state(north_m=3.0, east_m=4.0, yaw_rad=math.radians(45.0), surge_m_s=0.2)
+    nav = known_nav_state(north_m=3.0, east_m=4.0, yaw_rad=math.radians(45.0), surge_m_s=0.2)
     f = wire(telemetry.global_position_int(12.5, nav, HOME, 120.0, 2.345, 0.1))
     # then alt is mm above mean sea level, relative_alt mm above home (both below 0 m of
     # water: the first version sent minus the depth as both)
@@ -131,7 +125,7 @@ def test_global_position_altitude_is_home_altitude_minus_depth() -> None:
 
 
 def test_global_position_at_a_lake_below_sea_level() -> None:
-    f = wire(telemetry.global_position_int(0.0, nav_state(), HOME, -430.5, 1.0, 0.0))
+    f = wire(telemetry.global_position_int(0.0, known_nav_state(), HOME, -430.5, 1.0, 0.0))
     assert (f["alt"], f["relative_alt"]) == (-431_500, -1_000)
 
 

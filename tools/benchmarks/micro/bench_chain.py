@@ -6,12 +6,13 @@ float path against the vectorised reference, in one process.
         [--block B] [--json]
 
 The wrenches are the ones the robot flies: a closed-loop TRACK run of the shipped
-configuration (config/autopilot.toml, the node's parts as tools/benchmarks/micro/bench_recording.py
-builds them, the loop closed on the MPC's own prediction), plus N seeded random
-wrenches up to twice what the jets can give, so that most saturate (yaw first, then
-surge). Both paths run on the same wrenches in alternating blocks (``--block``, 25:
-one path on a block, then the other on the same block, the first one alternating), each
-call timed on its own with time.perf_counter_ns; the first 50 wrenches are a warm-up.
+configuration (config/autopilot.toml, the parts the node flies from
+``asr_autopilot.node.build.control_parts``, the loop closed on the MPC's own
+prediction), plus N seeded random wrenches up to twice what the jets can give, so
+that most saturate (yaw first, then surge). Both paths run on the same wrenches in
+alternating blocks (``--block``, 25: one path on a block, then the other on the same
+block, the first one alternating), each call timed on its own with
+time.perf_counter_ns; the first 50 wrenches are a warm-up.
 
 - ``alloc_pwm``: ``Allocator.allocate_floats`` + ``JetPwm.pulse_us`` per jet, against
   ``Allocator.allocate`` + ``PwmMap.thrust_to_pwm`` (the code before issue 14), on the
@@ -35,10 +36,8 @@ import argparse
 import json
 import statistics
 import sys
-import tempfile
 import time
 from collections.abc import Callable, Sequence
-from pathlib import Path
 from typing import TypeVar
 
 import numpy as np
@@ -46,8 +45,10 @@ import numpy.typing as npt
 
 from asr_autopilot.control.chain import ControlChain
 from asr_autopilot.control.mpc import MpcResult
-from asr_autopilot.estimation import NavState
-from asr_autopilot.guidance.modes import ModeContext, TrackMode
+from asr_autopilot.estimation import known_nav_state
+from asr_autopilot.guidance.modes import TrackMode
+from asr_autopilot.guidance.scenarios import SCENARIO_NAMES
+from asr_autopilot.node.build import control_parts
 from asr_autopilot.node.control_input import control_input
 from asr_autopilot.settings.autopilot import load_autopilot
 from asr_autopilot.settings.config import config_dir
@@ -58,39 +59,21 @@ WARMUP = 50
 T = TypeVar("T")
 
 
-def _nav(x: FloatArray) -> NavState:
-    fields = {f: 0.0 for f in NavState.__dataclass_fields__ if f != "converged"}
-    fields.update(
-        north_m=float(x[0]),
-        east_m=float(x[1]),
-        yaw_rad=float(x[2]),
-        surge_m_s=float(x[3]),
-        yaw_rate_rad_s=float(x[4]),
-    )
-    return NavState(converged=True, **fields)
-
-
 def flown(steps: int, path: str) -> tuple[ControlChain, list[MpcResult]]:
     """The chain of the shipped configuration and the MPC steps of a closed-loop run."""
     config = load_autopilot(config_dir() / "autopilot.toml")
-    with tempfile.TemporaryDirectory() as tmp:
-        params = make_store(config, Path(tmp) / "params.json")
-    chain = ControlChain(
-        config.controller.vehicle,
-        params.settings("mpc"),
-        params.settings("adaptive"),
-        params.settings("ekf").sway_model(),
-    )
-    mpc = params.settings("mpc")
-    track = params.settings("track")
-    track = type(track)(**{**track.__dict__, "path": path})
-    context = ModeContext(params.settings("guidance"), track, mpc.dt_s, mpc.prediction_horizon)
-    guidance = TrackMode(context)
-    guidance.start(0.0, _nav(np.zeros(5)))
+    params = make_store(config, None)
+    chosen = params.set("TRK_PATH", SCENARIO_NAMES.index(path))
+    if not chosen.accepted:
+        raise ValueError(chosen.detail or chosen.message)
+    parts = control_parts(config, params)
+    chain, mpc = parts.chain, params.settings("mpc")
+    guidance = TrackMode(parts.modes)
+    guidance.start(0.0, known_nav_state(np.zeros(5)))
     x = np.zeros(5)
     results = []
     for k in range(steps):
-        nav = _nav(x)
+        nav = known_nav_state(x)
         target = guidance.target(k * mpc.dt_s, nav)
         assert target is not None
         result = chain.step(control_input(nav), target.window).mpc

@@ -3,8 +3,8 @@
 
     python tools/benchmarks/micro/bench_recording.py [--steps N] [--rounds R] [--path NAME] [--json]
 
-One step is the node's work for a TRACK step, from the node's own parts built as
-:class:`~asr_autopilot.node.node.Node` builds them (config/autopilot.toml): the
+One step is the node's work for a TRACK step, from the parts the node flies
+(``asr_autopilot.node.build.control_parts`` of config/autopilot.toml): the
 reference window (TRACK mode), the MPC -> allocation -> PWM chain (ControlChain), the
 reference point behind NAV_CONTROLLER_OUTPUT (the path search), the next step's
 linearisation (``prepare``) and, in the recorded runs, ``Recording.truth`` (as a SITL's
@@ -32,11 +32,12 @@ from pathlib import Path
 
 import numpy as np
 
-from asr_autopilot.control.chain import ControlChain
-from asr_autopilot.estimation import NavState
+from asr_autopilot.estimation import known_nav_state
 from asr_autopilot.estimation.navigator import Home
-from asr_autopilot.guidance.modes import ModeContext, TrackMode
+from asr_autopilot.guidance.modes import TrackMode
+from asr_autopilot.guidance.scenarios import SCENARIO_NAMES
 from asr_autopilot.io.recording import Recording
+from asr_autopilot.node.build import control_parts
 from asr_autopilot.node.control_input import control_input
 from asr_autopilot.settings.autopilot import AutopilotConfig, load_autopilot
 from asr_autopilot.settings.config import config_dir
@@ -48,45 +49,28 @@ HOME = Home(lat_deg=47.3977419, lon_deg=8.5455938)  # where the SITL starts
 CLOSE_S: list[float] = []  # how long each Recording.close took, s
 
 
-def _nav(x: np.ndarray) -> NavState:
-    fields = {f: 0.0 for f in NavState.__dataclass_fields__ if f != "converged"}
-    fields.update(
-        north_m=float(x[0]),
-        east_m=float(x[1]),
-        yaw_rad=float(x[2]),
-        surge_m_s=float(x[3]),
-        yaw_rate_rad_s=float(x[4]),
-        north_sigma_m=0.2,
-        east_sigma_m=0.3,
-        position_sigma_m=0.3,
-    )
-    return NavState(converged=True, **fields)
+#: A plausible estimate's 1-sigma position uncertainty, m (the map logs its ellipse).
+SIGMAS_M = {"north_sigma_m": 0.2, "east_sigma_m": 0.3, "position_sigma_m": 0.3}
 
 
 def run(config: AutopilotConfig, path: str, steps: int, rrd: Path | None) -> list[float]:
     """Per-step wall times (s) of ``steps`` TRACK steps, logged to ``rrd`` if given."""
-    with tempfile.TemporaryDirectory() as tmp:
-        params = make_store(config, Path(tmp) / "params.json")
+    params = make_store(config, None)
+    chosen = params.set("TRK_PATH", SCENARIO_NAMES.index(path))
+    if not chosen.accepted:
+        raise ValueError(chosen.detail or chosen.message)
     c = config.controller
-    chain = ControlChain(
-        c.vehicle,
-        params.settings("mpc"),
-        params.settings("adaptive"),
-        params.settings("ekf").sway_model(),
-    )
-    mpc = params.settings("mpc")
-    track = params.settings("track")
-    track = type(track)(**{**track.__dict__, "path": path})
-    context = ModeContext(params.settings("guidance"), track, mpc.dt_s, mpc.prediction_horizon)
-    guidance = TrackMode(context)
-    guidance.start(0.0, _nav(np.zeros(5)))
+    parts = control_parts(config, params)
+    chain, mpc = parts.chain, params.settings("mpc")
+    guidance = TrackMode(parts.modes)
+    guidance.start(0.0, known_nav_state(np.zeros(5), **SIGMAS_M))
     recording = None if rrd is None else Recording(c.vehicle, rrd=rrd)
     x = np.zeros(5)
     times: list[float] = []
     for k in range(steps):
         t_s = k * mpc.dt_s
         start = time.perf_counter()
-        nav = _nav(x)
+        nav = known_nav_state(x, **SIGMAS_M)
         target = guidance.target(t_s, nav)
         assert target is not None
         command = chain.step(control_input(nav), target.window)
