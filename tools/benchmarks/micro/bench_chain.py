@@ -45,6 +45,7 @@ import numpy.typing as npt
 
 from asr_autopilot.control.chain import ControlChain
 from asr_autopilot.control.mpc import MpcResult
+from asr_autopilot.errors import AsrError
 from asr_autopilot.estimation import known_nav_state
 from asr_autopilot.guidance.modes import TrackMode
 from asr_autopilot.guidance.scenarios import SCENARIO_NAMES
@@ -65,7 +66,7 @@ def flown(steps: int, path: str) -> tuple[ControlChain, list[MpcResult]]:
     params = make_store(config, None)
     chosen = params.set("TRK_PATH", SCENARIO_NAMES.index(path))
     if not chosen.accepted:
-        raise ValueError(chosen.detail or chosen.message)
+        raise AsrError(chosen.detail or chosen.message)
     parts = control_parts(config, params)
     chain, mpc = parts.chain, params.settings("mpc")
     guidance = TrackMode(parts.modes)

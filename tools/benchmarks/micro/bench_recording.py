@@ -32,6 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
+from asr_autopilot.errors import AsrError
 from asr_autopilot.estimation import known_nav_state
 from asr_autopilot.estimation.navigator import Home
 from asr_autopilot.guidance.modes import TrackMode
@@ -58,7 +59,7 @@ def run(config: AutopilotConfig, path: str, steps: int, rrd: Path | None) -> lis
     params = make_store(config, None)
     chosen = params.set("TRK_PATH", SCENARIO_NAMES.index(path))
     if not chosen.accepted:
-        raise ValueError(chosen.detail or chosen.message)
+        raise AsrError(chosen.detail or chosen.message)
     c = config.controller
     parts = control_parts(config, params)
     chain, mpc = parts.chain, params.settings("mpc")
