@@ -3,24 +3,27 @@ truth file) and asr-autopilot as real processes over MAVLink/UDP on 127.0.0.1, t
 mission uploaded through the mission protocol, MISSION selected, armed, until "Mission
 complete". asr-demo and asr-sweep's SITL runner fly this way.
 
-It starts the SITL as a process and reads its truth file; it never imports the SITL.
+It starts the stack with :mod:`asr_autopilot.sim.stack` and reads the SITL's truth file;
+it never imports the SITL.
 """
 
 from __future__ import annotations
 
 import math
-import subprocess
-import sys
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from asr_autopilot.errors import AsrError
-from asr_autopilot.gcs.groundstation import GroundStation
 from asr_autopilot.gcs.mission_client import MissionClient
-from asr_autopilot.io.links import free_udp_port
-from asr_autopilot.sim.processes import ProcessGroup
+from asr_autopilot.sim.stack import (
+    AUTOPILOT_MODULE,
+    SITL_MODULE,
+    AutopilotOptions,
+    SitlOptions,
+    Stack,
+    StackOptions,
+)
 from asr_autopilot.sim.waypoint_missions import WaypointMission, mission_items
 
 #: Wall-clock limits, s.
@@ -49,21 +52,6 @@ class FlightSetup:
     """Wall seconds from arming to "Mission complete"."""
 
 
-@contextmanager
-def _processes(
-    *cmds: list[str], log_dir: Path, label: str
-) -> Iterator[list[subprocess.Popen[bytes]]]:
-    """Start ``cmds`` (stderr to log files); always stop them on the way out."""
-    group = ProcessGroup()
-    try:
-        for cmd in cmds:
-            name = cmd[2] if cmd[1] == "-m" else Path(cmd[0]).name  # sitl.cli, ...
-            group.start(cmd, log_dir / f"{name}-{label}.log", stdout=False)
-        yield group.procs
-    finally:
-        group.close()
-
-
 def fly(
     mission: WaypointMission, setup: FlightSetup, say: Callable[[str], None] | None = None
 ) -> Path:
@@ -72,77 +60,53 @@ def fly(
     refused), TimeoutError or MissionProtocolError; the processes are always stopped."""
     tell = say or (lambda _text: None)
     out, label = setup.out, setup.label
-    sitl_port, gcs_port = free_udp_port(), free_udp_port()
     truth = out / f"truth-{label}.npz"
-    sitl = [
-        sys.executable,
-        "-m",
-        "sitl.cli",
-        "--listen",
-        f"udpin:127.0.0.1:{sitl_port}",
-        "--lockstep",
-        "--truth",
-        str(truth),
-        "--seed",
-        str(setup.seed),
-        *setup.sitl_args,
-    ]
-    autopilot = [
-        sys.executable,
-        "-m",
-        "asr_autopilot.cli.autopilot",
-        "--vehicle",
-        f"udpout:127.0.0.1:{sitl_port}",
-        "--gcs",
-        f"udpout:127.0.0.1:{gcs_port}",
-        *(("--rrd", str(out / f"run-{label}.rrd")) if setup.rrd else ()),
-        "--params",
-        str(out / f"params-{label}.json"),
-        "--mission",
-        str(out / f"mission-{label}.json"),
-        *setup.autopilot_args,
-    ]
-    gcs = GroundStation(f"udpin:127.0.0.1:{gcs_port}")
-    try:
-        with _processes(sitl, autopilot, log_dir=out, label=label) as procs:
+    options = StackOptions(
+        logs=out,
+        sitl=SitlOptions(lockstep=True, truth=truth, seed=setup.seed, extra=setup.sitl_args),
+        autopilot=AutopilotOptions(
+            rrd=out / f"run-{label}.rrd" if setup.rrd else None,
+            params=out / f"params-{label}.json",
+            mission=out / f"mission-{label}.json",
+            extra=setup.autopilot_args,
+        ),
+        sitl_log=f"{SITL_MODULE}-{label}.log",
+        autopilot_log=f"{AUTOPILOT_MODULE}-{label}.log",
+        log_stdout=False,
+    )
+    with Stack(options) as stack:
+        gcs = stack.gcs
 
-            def alive() -> bool:
-                if any(p.poll() is not None for p in procs):
-                    raise AsrError(f"a process stopped early; see the logs in {out}")
-                return True
+        def alive() -> bool:
+            stack.check_alive()  # ProcessDiedError (an AsrError) names the process and its log
+            return True
 
-            gcs.until(
-                lambda: alive() and gcs.heartbeat_state() is not None,
-                START_TIMEOUT_S,
-                what="the autopilot's heartbeat",
-            )
-            for name, value in setup.params.items():
-                got = gcs.param_set(name, value)
-                if not math.isclose(got, value, rel_tol=1e-6):
-                    raise AsrError(f"the autopilot refused {name} = {value:g} (it holds {got:g})")
-            home_msg = gcs.wait_for("HOME_POSITION", START_TIMEOUT_S, since=0)
-            home = (home_msg.fields["latitude"] * 1e-7, home_msg.fields["longitude"] * 1e-7)
-            items = mission_items(mission, home)
-            MissionClient(gcs.link, system_id=255, target_system=1).upload(items)
-            tell(f"{setup.title}: mission of {len(items)} waypoints uploaded; arming")
-            gcs.until(
-                lambda: alive() and gcs.set_mode("mission", 5.0) == 0,
-                ARM_TIMEOUT_S,
-                what="MISSION accepted",
-            )
-            gcs.until(lambda: alive() and gcs.arm(5.0) == 0, ARM_TIMEOUT_S, what="arming accepted")
-            shown = [-1]
+        stack.wait_heartbeat(START_TIMEOUT_S)
+        for name, value in setup.params.items():
+            got = gcs.param_set(name, value)
+            if not math.isclose(got, value, rel_tol=1e-6):
+                raise AsrError(f"the autopilot refused {name} = {value:g} (it holds {got:g})")
+        home_msg = gcs.wait_for("HOME_POSITION", START_TIMEOUT_S, since=0)
+        home = (home_msg.fields["latitude"] * 1e-7, home_msg.fields["longitude"] * 1e-7)
+        items = mission_items(mission, home)
+        MissionClient(gcs.link, system_id=255, target_system=1).upload(items)
+        tell(f"{setup.title}: mission of {len(items)} waypoints uploaded; arming")
+        gcs.until(
+            lambda: alive() and gcs.set_mode("mission", 5.0) == 0,
+            ARM_TIMEOUT_S,
+            what="MISSION accepted",
+        )
+        gcs.until(lambda: alive() and gcs.arm(5.0) == 0, ARM_TIMEOUT_S, what="arming accepted")
+        shown = [-1]
 
-            def done() -> bool:
-                alive()
-                current = gcs.heard.of("MISSION_CURRENT")
-                if current and int(current[-1].fields["seq"]) != shown[0]:
-                    shown[0] = int(current[-1].fields["seq"])
-                    tell(f"{setup.title}: waypoint {shown[0] + 1} of {len(items)}")
-                return "Mission complete" in gcs.heard.texts()
+        def done() -> bool:
+            alive()
+            current = gcs.heard.of("MISSION_CURRENT")
+            if current and int(current[-1].fields["seq"]) != shown[0]:
+                shown[0] = int(current[-1].fields["seq"])
+                tell(f"{setup.title}: waypoint {shown[0] + 1} of {len(items)}")
+            return "Mission complete" in gcs.heard.texts()
 
-            gcs.until(done, setup.run_timeout_s, what="the end of the mission")
-            tell(f"{setup.title}: mission complete")
-    finally:
-        gcs.close()
+        gcs.until(done, setup.run_timeout_s, what="the end of the mission")
+        tell(f"{setup.title}: mission complete")
     return truth

@@ -1,22 +1,20 @@
-"""The whole stack as real processes on 127.0.0.1: asr-sitl, asr-autopilot, a ground station."""
+"""The whole stack for the tests, a thin layer on :mod:`asr_autopilot.sim.stack`: asr-sitl,
+asr-autopilot and a ground station as real processes on 127.0.0.1, with relays that
+inject faults, signing keys, and the truth's cross-track error."""
 
 from __future__ import annotations
 
-import subprocess
-import sys
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import numpy.typing as npt
 
-from asr_autopilot.gcs.groundstation import GroundStation
 from asr_autopilot.guidance.scenarios import SCENARIO_NAMES, make_scenario
-from asr_autopilot.io.links import free_udp_port
 from asr_autopilot.io.signing import load_key
 from asr_autopilot.settings.config import config_dir
+from asr_autopilot.sim import stack as sim_stack
 from sitl.truth import read_truth
 from tests.harness.udp_proxy import Faults, UdpProxy
 
@@ -40,24 +38,42 @@ def sitl_config(tmp_path: Path, **plant: float) -> Path:
     return path
 
 
-@dataclass
-class Stack:
-    """The running processes and the ground station talking to the autopilot."""
+class Stack(sim_stack.Stack):
+    """The running processes and the ground station talking to the autopilot, with the
+    files and the fault-injecting relays the tests look at."""
 
-    sitl: subprocess.Popen[str]
-    autopilot: subprocess.Popen[str]
-    gcs: GroundStation
-    truth: Path
-    sitl_port: int
-    params: Path
-    autopilot_cmd: list[str]
-    proxy: UdpProxy | None = None
-    """The GCS link's fault-injecting relay (``gcs_faults``)."""
-    vehicle_proxy: UdpProxy | None = None
-    """The vehicle link's fault-injecting relay (``vehicle_faults``)."""
+    def __init__(
+        self,
+        options: sim_stack.StackOptions,
+        ports: sim_stack.Ports,
+        proxy: UdpProxy | None = None,
+        vehicle_proxy: UdpProxy | None = None,
+    ) -> None:
+        self.proxy = proxy
+        """The GCS link's fault-injecting relay (``gcs_faults``)."""
+        self.vehicle_proxy = vehicle_proxy
+        """The vehicle link's fault-injecting relay (``vehicle_faults``)."""
+        super().__init__(options, ports)
 
-    def alive(self) -> bool:
-        return self.sitl.poll() is None and self.autopilot.poll() is None
+    @property
+    def truth(self) -> Path:
+        truth = self.options.sitl.truth
+        assert truth is not None
+        return truth
+
+    @property
+    def params(self) -> Path:
+        params = self.options.autopilot.params
+        assert params is not None
+        return params
+
+    @property
+    def sitl_port(self) -> int:
+        return self.ports.sitl
+
+    @property
+    def autopilot_cmd(self) -> list[str]:
+        return self.autopilot_command
 
     def wait_sitl(self, timeout_s: float = 120.0) -> None:
         """Wait (listening) until the SITL's --duration ends and it has exited."""
@@ -84,15 +100,20 @@ class Stack:
         gcs.until(accepted(lambda: gcs.arm(5.0)), timeout_s, what="arming accepted")
 
     def stderr(self) -> str:
+        """The stderr of each process that has exited."""
         out = []
-        for proc in (self.sitl, self.autopilot):
-            if proc.poll() is not None and proc.stderr is not None:
-                out.append(proc.stderr.read())
+        for proc, log in ((self.sitl, self.sitl_log), (self.autopilot, self.autopilot_log)):
+            if proc.poll() is not None:
+                out.append(log.read_text(encoding="utf-8", errors="replace"))
         return "\n".join(out)
 
-
-def _popen(cmd: Sequence[str]) -> subprocess.Popen[str]:
-    return subprocess.Popen(list(cmd), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    def close(self) -> None:
+        try:
+            super().close()
+        finally:
+            for relay in (self.proxy, self.vehicle_proxy):
+                if relay is not None:
+                    relay.close()
 
 
 @contextmanager
@@ -106,7 +127,8 @@ def running_stack(
     gcs_key: Path | None = None,
     vehicle_key: Path | None = None,
 ) -> Iterator[Stack]:
-    """asr-sitl (lockstep, truth file), asr-autopilot and a GroundStation for the block.
+    """asr-sitl (lockstep, truth file), asr-autopilot and a GroundStation for the block,
+    started by :class:`asr_autopilot.sim.stack.Stack` (their stderr in ``tmp_path``).
 
     With ``gcs_faults`` the GCS link runs through a :class:`UdpProxy` with those faults
     both ways (``stack.proxy``); with ``vehicle_faults`` the vehicle link does
@@ -115,64 +137,46 @@ def running_stack(
     by the autopilot and the SITL.
     """
     tmp_path.mkdir(parents=True, exist_ok=True)
-    sitl_port, gcs_port = free_udp_port(), free_udp_port()
-    proxy = None if gcs_faults is None else UdpProxy(gcs_port, gcs_faults, seed=7)
-    autopilot_gcs_port = gcs_port if proxy is None else proxy.port
-    vehicle_proxy = None if vehicle_faults is None else UdpProxy(sitl_port, vehicle_faults, seed=11)
-    autopilot_vehicle_port = sitl_port if vehicle_proxy is None else vehicle_proxy.port
-    truth = tmp_path / "truth.npz"
-    params = tmp_path / "params.json"
-    sitl_cmd = [
-        sys.executable,
-        "-m",
-        "sitl.cli",
-        "--listen",
-        f"udpin:127.0.0.1:{sitl_port}",
-        "--truth",
-        str(truth),
-        *(["--lockstep"] if lockstep else []),
-        *([] if vehicle_key is None else ["--key-file", str(vehicle_key)]),
-        *sitl_args,
-    ]
-    ap_cmd = [
-        sys.executable,
-        "-m",
-        "asr_autopilot.cli.autopilot",
-        "--vehicle",
-        f"udpout:127.0.0.1:{autopilot_vehicle_port}",
-        "--gcs",
-        f"udpout:127.0.0.1:{autopilot_gcs_port}",
-        "--params",
-        str(params),
-        "--mission",
-        str(tmp_path / "mission.json"),
-        *([] if gcs_key is None else ["--gcs-key-file", str(gcs_key)]),
-        *([] if vehicle_key is None else ["--vehicle-key-file", str(vehicle_key)]),
-        *autopilot_args,
-    ]
-    signing = None if gcs_key is None else load_key(gcs_key)
-    gcs = GroundStation(f"udpin:127.0.0.1:{gcs_port}", signing=signing)
-    sitl = _popen(sitl_cmd)
-    autopilot = _popen(ap_cmd)
-    stack = Stack(sitl, autopilot, gcs, truth, sitl_port, params, ap_cmd, proxy, vehicle_proxy)
+    picked = sim_stack.Ports.pick()
+    proxy = None if gcs_faults is None else UdpProxy(picked.gcs, gcs_faults, seed=7)
+    vehicle_proxy = (
+        None if vehicle_faults is None else UdpProxy(picked.sitl, vehicle_faults, seed=11)
+    )
+    ports = sim_stack.Ports(
+        sitl=picked.sitl,
+        gcs=picked.gcs,
+        autopilot_vehicle=picked.sitl if vehicle_proxy is None else vehicle_proxy.port,
+        autopilot_gcs=picked.gcs if proxy is None else proxy.port,
+    )
+    options = sim_stack.StackOptions(
+        logs=tmp_path,
+        sitl=sim_stack.SitlOptions(
+            lockstep=lockstep,
+            truth=tmp_path / "truth.npz",
+            key_file=vehicle_key,
+            extra=tuple(sitl_args),
+        ),
+        autopilot=sim_stack.AutopilotOptions(
+            params=tmp_path / "params.json",
+            mission=tmp_path / "mission.json",
+            gcs_key_file=gcs_key,
+            vehicle_key_file=vehicle_key,
+            extra=tuple(autopilot_args),
+        ),
+        sitl_log="sitl.stderr.log",
+        autopilot_log="autopilot.stderr.log",
+        log_stdout=False,
+        gcs_signing=None if gcs_key is None else load_key(gcs_key),
+    )
     try:
-        yield stack
-    finally:
-        gcs.close()
+        stack = Stack(options, ports, proxy, vehicle_proxy)
+    except BaseException:
         for relay in (proxy, vehicle_proxy):
             if relay is not None:
                 relay.close()
-        for proc in (stack.autopilot, stack.sitl):
-            if proc.poll() is None:
-                proc.terminate()
-        for proc in (stack.autopilot, stack.sitl):
-            try:
-                proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait(timeout=10)
-            if proc.stderr is not None:
-                proc.stderr.close()
+        raise
+    with stack:
+        yield stack
 
 
 def key_file(

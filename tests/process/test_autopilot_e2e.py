@@ -5,14 +5,13 @@ from __future__ import annotations
 
 import os
 import signal
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 
 from asr_autopilot.gcs.groundstation import MODES
 from asr_autopilot.mavlink_numbers import MavAutopilot, MavResult, MavType
+from asr_autopilot.sim.stack import SitlOptions, udpin
 from sitl.truth import read_truth
 from tests.harness.stack import rms, running_stack, sitl_config, truth_xte
 
@@ -221,20 +220,9 @@ def test_the_autopilot_picks_the_vehicle_up_again_after_the_sitl_restarts(tmp_pa
         stack.sitl.terminate()
         stack.sitl.wait(timeout=10)
         gcs.until(lambda: count(lost_text) > lost, 10.0, what="link loss noticed")
-        stack.sitl = subprocess.Popen(
-            [
-                sys.executable,
-                "-m",
-                "sitl.cli",
-                "--listen",
-                f"udpin:127.0.0.1:{stack.sitl_port}",
-                "--lockstep",
-                "--duration",
-                "600",
-            ],
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.PIPE,
-            text=True,
+        # The same SITL again on the same port, without the first one's truth file.
+        stack.restart_sitl(
+            SitlOptions(lockstep=True, duration_s=600).command(udpin(stack.sitl_port))
         )
         gcs.until(lambda: count(back_text) > back, 30.0, what="link back")
         # Vehicle time restarted with the new SITL and runs on.

@@ -31,7 +31,6 @@ import warnings
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 from rerun.chunk import RrdReader
@@ -322,7 +321,6 @@ class Crashes:
         self.started = 0
         """Index of the first ATTITUDE the running autopilot can have sent."""
         """Vehicle time reported but not in the recording, per kill."""
-        self.logs: list[Any] = []
 
     # -- traffic
     def heartbeat(self) -> None:
@@ -451,11 +449,7 @@ class Crashes:
         """The autopilot again on the same files; it must report exactly what is stored."""
         start = len(self.gcs.heard.of("HEARTBEAT"))
         self.started = len(self.gcs.heard.of("ATTITUDE"))
-        log = (self.tmp / f"autopilot-{len(self.kills)}.log").open("w", encoding="utf-8")
-        self.logs.append(log)
-        self.stack.autopilot = subprocess.Popen(
-            self.stack.autopilot_cmd, stdout=subprocess.DEVNULL, stderr=log, text=True
-        )
+        self.stack.restart_autopilot(log=self.tmp / f"autopilot-{len(self.kills)}.log")
         self.gcs.wait_for("HEARTBEAT", 60.0, lambda m: m.src_system == 1, since=start)
         # The killed run's recording was kept, not overwritten by the new one.
         kept = self.tmp / f"run.crashed-{len(self.kept_rrds) + 1}.rrd"
@@ -547,12 +541,7 @@ class Crashes:
 def _crash_stack(tmp_path: Path) -> Iterator[Crashes]:
     rrd = tmp_path / "run.rrd"
     with running_stack(tmp_path, ["--duration", "900"], autopilot_args=["--rrd", str(rrd)]) as st:
-        crashes = Crashes(st, tmp_path, random.Random(SEED))
-        try:
-            yield crashes
-        finally:
-            for log in crashes.logs:
-                log.close()
+        yield Crashes(st, tmp_path, random.Random(SEED))  # the stack closes the logs
 
 
 def test_kill_9_at_random_moments_loses_nothing_acknowledged(tmp_path: Path) -> None:
