@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import subprocess
-import sys
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -13,6 +12,7 @@ import numpy as np
 import numpy.typing as npt
 
 from asr_autopilot.io.links import free_udp_port
+from asr_autopilot.sim.stack import SitlOptions, udpin
 from sitl.client import SitlClient
 from sitl.settings import SitlConfig
 
@@ -34,12 +34,13 @@ class RunningSitl:
 
 
 @contextmanager
-def running_sitl(*args: str, truth: Path | None = None) -> Iterator[RunningSitl]:
-    """``asr-sitl --listen udpin:127.0.0.1:<free port> *args`` for the with-block."""
+def running_sitl(
+    *args: str, truth: Path | None = None, lockstep: bool = False
+) -> Iterator[RunningSitl]:
+    """``asr-sitl --listen udpin:127.0.0.1:<free port> *args`` for the with-block (the
+    command line from :class:`asr_autopilot.sim.stack.SitlOptions`)."""
     port = free_udp_port()
-    cmd = [sys.executable, "-m", "sitl.cli", "--listen", f"udpin:127.0.0.1:{port}", *args]
-    if truth is not None:
-        cmd += ["--truth", str(truth)]
+    cmd = SitlOptions(lockstep=False, truth=truth, extra=args).command(udpin(port))
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     client = SitlClient(f"udpout:127.0.0.1:{port}")
     client.alive = lambda: proc.poll() is None
@@ -63,7 +64,7 @@ NEUTRAL = 1500
 @contextmanager
 def running_sitl_lockstep(truth: Path | None, *args: str) -> Iterator[RunningSitl]:
     """asr-sitl in lockstep with the pool profile and the shipped config."""
-    with running_sitl("--lockstep", *args, truth=truth) as run:
+    with running_sitl(*args, truth=truth, lockstep=True) as run:
         yield run
 
 

@@ -145,7 +145,7 @@ def test_a_mission_flown_in_sitl_reaches_every_waypoint_within_its_radius(tmp_pa
         flown = [m for m in gcs.heard.of("MISSION_CURRENT") if int(m.fields["total"]) == 4]
         stack.autopilot.terminate()
         stack.autopilot.wait(10)
-        err = stack.autopilot.stderr.read() if stack.autopilot.stderr else ""
+        err = stack.stderr()
         assert reached == [0, 1, 2, 3], (reached, err)
         assert sorted({int(m.fields["seq"]) for m in flown}) == [0, 1, 2, 3], (
             [m.fields for m in flown],

@@ -11,7 +11,6 @@ import os
 import re
 import socket
 import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -19,6 +18,7 @@ import numpy as np
 import pytest
 
 from asr_autopilot.settings.config import config_dir
+from asr_autopilot.sim.stack import SitlOptions, udpin
 from asr_autopilot.vehicle.model import ModelParams
 from asr_autopilot.vehicle.thrusters import effectiveness_matrix
 from sitl.client import Received, SitlClient, override_fields
@@ -349,7 +349,7 @@ def test_bad_config_and_busy_port_are_one_line_errors(tmp_path: Path) -> None:
     vehicle = config_dir() / "vehicle.toml"
     bad.write_text(f'vehicle = "{vehicle}"\n[physics]\nrate_hz = 5\n')
     proc = subprocess.run(
-        [sys.executable, "-m", "sitl.cli", "--listen", "udpin:127.0.0.1:0", "--config", str(bad)],
+        SitlOptions(lockstep=False, config=bad).command("udpin:127.0.0.1:0"),
         capture_output=True,
         text=True,
         timeout=60,
@@ -362,7 +362,7 @@ def test_bad_config_and_busy_port_are_one_line_errors(tmp_path: Path) -> None:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
         proc = subprocess.run(
-            [sys.executable, "-m", "sitl.cli", "--listen", f"udpin:127.0.0.1:{port}"],
+            SitlOptions(lockstep=False).command(udpin(port)),
             capture_output=True,
             text=True,
             timeout=60,

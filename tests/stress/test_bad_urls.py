@@ -20,6 +20,7 @@ from pathlib import Path
 import pytest
 
 from asr_autopilot.io.links import free_udp_port
+from asr_autopilot.sim.stack import AutopilotOptions, SitlOptions, udpout
 
 #: Processes run at once (the machine's cores are shared with other work).
 PARALLEL = 4
@@ -59,19 +60,15 @@ class Run:
 
 
 def _command(cli: str, url: str, tmp: Path) -> list[str]:
-    py = sys.executable
     if cli == "asr-sitl --listen":
-        return [py, "-m", "sitl.cli", "--listen", url, "--duration", "1"]
+        return SitlOptions(lockstep=False, duration_s=1).command(url)
     if cli == "asr-mission --connect":
+        py = sys.executable
         return [py, "-m", "asr_autopilot.cli.mission", "--connect", url, "--retries", "0", "clear"]
-    state = ["--params", str(tmp / "params.json"), "--mission", str(tmp / "mission.json")]
-    good = f"udpout:127.0.0.1:{free_udp_port()}"
-    links = (
-        ["--vehicle", url]
-        if cli == "asr-autopilot --vehicle"
-        else ["--vehicle", good, "--gcs", url]
-    )
-    return [py, "-m", "asr_autopilot.cli.autopilot", *links, *state]
+    autopilot = AutopilotOptions(params=tmp / "params.json", mission=tmp / "mission.json")
+    if cli == "asr-autopilot --vehicle":
+        return autopilot.command(url)
+    return autopilot.command(udpout(free_udp_port()), url)
 
 
 def _run(cli: str, url: str, tmp: Path) -> Run:

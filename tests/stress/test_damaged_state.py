@@ -15,7 +15,6 @@ import select
 import signal
 import socket
 import subprocess
-import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -24,6 +23,7 @@ import pytest
 
 from asr_autopilot.io.mission_store import FENCE_FILE_MAX_BYTES, MISSION_FILE_MAX_BYTES
 from asr_autopilot.settings.params import PARAMS_FILE_MAX_BYTES
+from asr_autopilot.sim.stack import AutopilotOptions, udpout
 from asr_autopilot.version import __version__
 
 STATE_FILES = {
@@ -84,19 +84,8 @@ class Autopilot:
         vehicle = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         vehicle.bind(("127.0.0.1", 0))  # a port held by nobody that answers
         self.vehicle = vehicle
-        cmd = [
-            sys.executable,
-            "-m",
-            "asr_autopilot.cli.autopilot",
-            "--params",
-            str(state / "params.json"),
-            "--mission",
-            str(state / "mission.json"),
-            "--vehicle",
-            f"udpout:127.0.0.1:{vehicle.getsockname()[1]}",
-            "--gcs",
-            f"udpout:127.0.0.1:{self.gcs.getsockname()[1]}",
-        ]
+        options = AutopilotOptions(params=state / "params.json", mission=state / "mission.json")
+        cmd = options.command(udpout(vehicle.getsockname()[1]), udpout(self.gcs.getsockname()[1]))
         self.proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
         self.err = b""
 

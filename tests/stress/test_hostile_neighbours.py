@@ -31,6 +31,7 @@ from asr_autopilot.gcs.groundstation import MODES
 from asr_autopilot.io.links import free_udp_port
 from asr_autopilot.mavlink_numbers import MessageId
 from asr_autopilot.sim.processes import cpu_s
+from asr_autopilot.sim.stack import AutopilotOptions, SitlOptions, udpin, udpout
 from sitl.truth import override_figures, read_truth
 from tests.harness.stack import Stack, running_stack, truth_xte
 from tests.harness.udp_proxy import Faults
@@ -227,23 +228,13 @@ def _second(cmd: list[str]) -> subprocess.CompletedProcess[str]:
 
 
 def _sitl(port: int) -> list[str]:
-    return [sys.executable, "-m", "sitl.cli", "--listen", f"udpin:127.0.0.1:{port}"]
+    return SitlOptions(lockstep=False).command(udpin(port))
 
 
 def _autopilot(tmp_path: Path, gcs_port: int) -> list[str]:
-    return [
-        sys.executable,
-        "-m",
-        "asr_autopilot.cli.autopilot",
-        "--vehicle",
-        f"udpout:127.0.0.1:{free_udp_port()}",
-        "--gcs",
-        f"udpin:127.0.0.1:{gcs_port}",
-        "--params",
-        str(tmp_path / "params.json"),
-        "--mission",
-        str(tmp_path / "mission.json"),
-    ]
+    """asr-autopilot listening on ``gcs_port`` for its ground station (udpin)."""
+    options = AutopilotOptions(params=tmp_path / "params.json", mission=tmp_path / "mission.json")
+    return options.command(udpout(free_udp_port()), udpin(gcs_port))
 
 
 @pytest.mark.parametrize("program", ["asr-sitl", "asr-autopilot"])
