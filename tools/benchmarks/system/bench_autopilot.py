@@ -2,10 +2,12 @@
 """The tracking and speed targets measured on the whole stack, as real processes.
 
     python tools/benchmarks/system/bench_autopilot.py [--seed N] [--quick] [--json] [--verbose]
+        [--baseline REV]
 
-Every case starts three things on 127.0.0.1 only: ``asr-sitl`` (pool sensor profile,
-config/sitl.toml: sensor noise and plant/model mismatch on) with ``--truth``, the
-``asr-autopilot`` process (config/autopilot.toml, a throw-away ``--params`` file) and a
+Every case starts, through :class:`~asr_autopilot.sim.stack.Stack`, three things on
+127.0.0.1 only: ``asr-sitl`` (pool sensor profile, config/sitl.toml: sensor noise and
+plant/model mismatch on) with ``--truth``, the ``asr-autopilot`` process
+(config/autopilot.toml, a throw-away ``--params`` file) and a
 :class:`~asr_autopilot.gcs.groundstation.GroundStation`. The ground station waits for the
 autopilot's HEARTBEAT, sets TRK_PATH, retries arming every 0.5 s wall until it is
 accepted (the EKF has converged), switches to TRACK and listens until the SITL's
@@ -29,8 +31,10 @@ Cases:
 
 ``--quick``: line 30 s, rectangle 40 s (a partial lap, flagged), no real-time run.
 ``--json`` prints one JSON object; ``--verbose`` adds the STATUSTEXTs the ground station
-heard and the autopilot's warnings, per run. Single runs, printed as measured. Exit
-status 0 when every run completed (whether or not the targets are met), 1 otherwise.
+heard and the autopilot's warnings, per run. ``--baseline REV`` runs the same at REV too
+(:mod:`asr_autopilot.sim.baseline`) and prints both and the ratio of every number. Single
+runs, printed as measured. Exit status 0 when every run completed (whether or not the
+targets are met), 1 otherwise.
 """
 
 from __future__ import annotations
@@ -44,7 +48,7 @@ import signal
 import sys
 import tempfile
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from types import FrameType
 from typing import Any
@@ -53,15 +57,21 @@ import numpy as np
 import numpy.typing as npt
 
 from asr_autopilot.errors import AsrError
-from asr_autopilot.gcs.groundstation import GroundStation
 from asr_autopilot.geodesy import geodetic_to_ned
 from asr_autopilot.guidance.scenarios import SCENARIO_NAMES, make_scenario
-from asr_autopilot.io.links import free_udp_port
 from asr_autopilot.io.mavlink_io import Incoming
 from asr_autopilot.settings.autopilot import AutopilotConfig, load_autopilot
 from asr_autopilot.settings.config import config_dir
+from asr_autopilot.sim import baseline
 from asr_autopilot.sim.metrics import CONVERGED_M, cross_track_m
-from asr_autopilot.sim.processes import ProcessGroup, cpu_ticks, stop
+from asr_autopilot.sim.processes import cpu_ticks, stop
+from asr_autopilot.sim.stack import (
+    AutopilotOptions,
+    ProcessDiedError,
+    SitlOptions,
+    Stack,
+    StackOptions,
+)
 from sitl.settings import load_profile, load_sitl
 from sitl.truth import read_truth
 
@@ -92,68 +102,30 @@ class BenchError(AsrError, RuntimeError):
     """A run did not get as far as the measurement."""
 
 
-class Stack:
-    """asr-sitl, asr-autopilot and a ground station; always torn down by :meth:`close`."""
+class BenchStack(Stack):
+    """:class:`~asr_autopilot.sim.stack.Stack` with the pool profile, the shipped
+    autopilot config, per-run file names, and the steps of a run."""
 
-    def __init__(self, workdir: Path, sitl_args: list[str], log_name: str) -> None:
-        self.workdir = workdir
-        self.procs = ProcessGroup()
-        gcs_port = free_udp_port()
-        self.gs = GroundStation(f"udpin:127.0.0.1:{gcs_port}")
-        sitl_port = free_udp_port()  # the ground station holds gcs_port: no collision
-        self.gs.keep = lambda m: m.type in KEEP
-        self.sitl_log = workdir / f"{log_name}.sitl.log"
-        self.ap_log = workdir / f"{log_name}.autopilot.log"
-        try:
-            self.sitl = self.procs.start(
-                [
-                    sys.executable,
-                    "-m",
-                    "sitl.cli",
-                    "--listen",
-                    f"udpin:127.0.0.1:{sitl_port}",
-                    "--profile",
-                    "pool",
-                    *sitl_args,
-                ],
-                self.sitl_log,
+    def __init__(self, workdir: Path, sitl: SitlOptions, log_name: str) -> None:
+        super().__init__(
+            StackOptions(
+                logs=workdir,
+                sitl=replace(sitl, profile="pool"),
+                autopilot=AutopilotOptions(
+                    config=config_dir() / "autopilot.toml",
+                    params=workdir / f"{log_name}.params.json",
+                    mission=workdir / f"{log_name}.mission.json",
+                ),
+                sitl_log=f"{log_name}.sitl.log",
+                autopilot_log=f"{log_name}.autopilot.log",
             )
-            self.autopilot = self.procs.start(
-                [
-                    sys.executable,
-                    "-m",
-                    "asr_autopilot.cli.autopilot",
-                    "--vehicle",
-                    f"udpout:127.0.0.1:{sitl_port}",
-                    "--gcs",
-                    f"udpout:127.0.0.1:{gcs_port}",
-                    "--config",
-                    str(config_dir() / "autopilot.toml"),
-                    "--params",
-                    str(workdir / f"{log_name}.params.json"),
-                    "--mission",
-                    str(workdir / f"{log_name}.mission.json"),
-                ],
-                self.ap_log,
-            )
-        except BaseException:
-            self.close()
-            raise
-
-    def check_alive(self) -> None:
-        for proc, name in ((self.sitl, "asr-sitl"), (self.autopilot, "asr-autopilot")):
-            if proc.poll() is not None:
-                raise BenchError(f"{name} exited early with status {proc.returncode}")
+        )
+        self.gcs.keep = lambda m: m.type in KEEP
 
     def connect_and_track(self, path_name: str) -> tuple[float, float, int]:
         """HEARTBEAT, TRK_PATH, arm (retried), TRACK; (wall, vehicle time, arm attempts)."""
-        gs = self.gs
-
-        def vehicle_heartbeat() -> bool:
-            self.check_alive()
-            return gs.last_vehicle_heartbeat() is not None
-
-        gs.until(vehicle_heartbeat, HEARTBEAT_TIMEOUT_S, what="HEARTBEAT from system 1")
+        gs = self.gcs
+        self.wait_heartbeat(HEARTBEAT_TIMEOUT_S)
         index = SCENARIO_NAMES.index(path_name)
         got = gs.param_set("TRK_PATH", index)
         if round(got) != index:
@@ -181,29 +153,24 @@ class Stack:
 
     def wait_sitl_exit(self, timeout_s: float) -> bool:
         """Listen until the SITL exits; SIGTERM it after ``timeout_s``. True: it ended itself."""
-        ended = self.gs.until(
+        ended = self.gcs.until(
             lambda: self.sitl.poll() is not None, timeout_s, raise_on_timeout=False
         )
         if not ended:
-            self.sitl.terminate()
-            self.sitl.wait(timeout=30)
+            stop(self.sitl, 30.0)
         return ended
 
     def home_offset_m(self, sitl_home: tuple[float, float]) -> tuple[float, float] | None:
         """The autopilot's HOME_POSITION in the SITL's NED frame (1e-7 deg quantised)."""
-        home = self.gs.heard.last("HOME_POSITION")
+        home = self.gcs.heard.last("HOME_POSITION")
         if home is None:
             return None
         lat = float(home.fields["latitude"]) * 1e-7
         lon = float(home.fields["longitude"]) * 1e-7
         return geodetic_to_ned(lat, lon, sitl_home[0], sitl_home[1])
 
-    def stop_autopilot(self) -> int | None:
-        return stop(self.autopilot)
-
-    def close(self) -> None:
-        self.procs.close()
-        self.gs.close()
+    def stop_autopilot(self) -> int:
+        return stop(self.autopilot, self.options.stop_timeout_s)
 
 
 @dataclass
@@ -261,17 +228,9 @@ def _lockstep_run(
     scenario = make_scenario(path_name, guidance.cruise_speed_m_s, guidance.corner_radius_m)
     truth_path = workdir / f"{record.name}.truth.npz"
     duration = PRE_TRACK_BUDGET_S + track_s
-    stack = Stack(
+    stack = BenchStack(
         workdir,
-        [
-            "--lockstep",
-            "--truth",
-            str(truth_path),
-            "--duration",
-            f"{duration:g}",
-            "--seed",
-            str(seed),
-        ],
+        SitlOptions(lockstep=True, truth=truth_path, duration_s=duration, seed=seed),
         record.name,
     )
     try:
@@ -295,10 +254,10 @@ def _lockstep_run(
         record.details["home_position_offset_m"] = None if offset is None else list(offset)
         record.details["autopilot_exit_status"] = stack.stop_autopilot()
     finally:
-        record.statustexts = _texts(stack.gs.heard.of("STATUSTEXT"))
+        record.statustexts = _texts(stack.gcs.heard.of("STATUSTEXT"))
         stack.close()
-        record.autopilot_warnings = _log_warnings(stack.ap_log)
-        record.log_tail = _tail(stack.sitl_log) + _tail(stack.ap_log)
+        record.autopilot_warnings = _log_warnings(stack.autopilot_log)
+        record.log_tail = _tail(stack.sitl_log) + _tail(stack.autopilot_log)
     truth = read_truth(truth_path)
     t = truth["t_s"]
     sim_s = float(t[-1]) - t_track
@@ -391,25 +350,25 @@ def bench_rectangle(
 
 
 def bench_realtime(workdir: Path, seed: int, record: RunRecord) -> dict[str, Any]:
-    stack = Stack(workdir, ["--speedup", "1", "--seed", str(seed)], record.name)
+    stack = BenchStack(workdir, SitlOptions(lockstep=False, speedup_x=1.0, seed=seed), record.name)
     try:
         _, record.track_vehicle_s, record.arm_attempts = stack.connect_and_track("rectangle")
         tick = os.sysconf("SC_CLK_TCK")
         ap0, sitl0 = cpu_ticks(stack.autopilot.pid), cpu_ticks(stack.sitl.pid)
         w0 = time.monotonic()
-        stack.gs.spin(CPU_WINDOW_S)  # the measurement window itself
+        stack.gcs.spin(CPU_WINDOW_S)  # the measurement window itself
         stack.check_alive()
         ap1, sitl1 = cpu_ticks(stack.autopilot.pid), cpu_ticks(stack.sitl.pid)
         wall = time.monotonic() - w0
         # The rest of the ~20 s of TRACK, so the run ends as it would have.
-        stack.gs.spin(max(0.0, REALTIME_RUN_S - CPU_WINDOW_S))
-        state = stack.gs.heartbeat_state()
-        record.statustexts = _texts(stack.gs.heard.of("STATUSTEXT"))
+        stack.gcs.spin(max(0.0, REALTIME_RUN_S - CPU_WINDOW_S))
+        state = stack.gcs.heartbeat_state()
+        record.statustexts = _texts(stack.gcs.heard.of("STATUSTEXT"))
         record.details["autopilot_exit_status"] = stack.stop_autopilot()
     finally:
         stack.close()
-        record.autopilot_warnings = _log_warnings(stack.ap_log)
-        record.log_tail = _tail(stack.sitl_log) + _tail(stack.ap_log)
+        record.autopilot_warnings = _log_warnings(stack.autopilot_log)
+        record.log_tail = _tail(stack.sitl_log) + _tail(stack.autopilot_log)
     out: dict[str, Any] = {
         "window_wall_s": wall,
         "autopilot_cpu_percent": 100.0 * (ap1 - ap0) / tick / wall,
@@ -603,12 +562,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--quick", action="store_true", help="short runs, no real-time run")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--verbose", action="store_true", help="STATUSTEXTs and warnings per run")
+    baseline.add_baseline_argument(parser)
     args = parser.parse_args(argv)
 
-    def stop(signum: int, _frame: FrameType | None) -> None:
+    def on_sigterm(signum: int, _frame: FrameType | None) -> None:
         raise SystemExit(128 + signum)  # unwinds through every finally: no orphans
 
-    signal.signal(signal.SIGTERM, stop)
+    signal.signal(signal.SIGTERM, on_sigterm)
     config = load_autopilot(config_dir() / "autopilot.toml")
     guidance = config.controller.guidance
     profile = load_profile("pool")
@@ -646,7 +606,7 @@ def main(argv: list[str] | None = None) -> int:
             if not args.quick:
                 records.append(RunRecord("realtime-rectangle"))
                 report["realtime"] = bench_realtime(workdir, args.seed, records[-1])
-    except (BenchError, TimeoutError) as err:
+    except (BenchError, ProcessDiedError, TimeoutError) as err:
         print(f"bench_autopilot: {err}", file=sys.stderr)
         if records:
             rec = records[-1]
@@ -667,7 +627,9 @@ def main(argv: list[str] | None = None) -> int:
         }
         for rec in records
     }
-    if args.json:
+    if args.baseline is not None:
+        baseline.report(report, args.baseline, Path(__file__), argv, args.json)
+    elif args.json:
         print(json.dumps(report))
     else:
         _print_report(report, records, args.verbose)

@@ -3,9 +3,10 @@
 the ground station's link; what reaches the thrusters, the track, and the CPU.
 
     python tools/benchmarks/system/bench_flood.py [--rate-hz N] [--flood-s S] [--json]
+        [--baseline REV]
 
-It starts, on 127.0.0.1 only, ``asr-sitl`` in real time (pool profile, a truth file),
-``asr-autopilot`` (config/autopilot.toml) and a
+It starts (:class:`~asr_autopilot.sim.stack.Stack`), on 127.0.0.1 only, ``asr-sitl`` in
+real time (pool profile, a truth file), ``asr-autopilot`` (config/autopilot.toml) and a
 :class:`~asr_autopilot.gcs.groundstation.GroundStation`, sets TRK_PATH to the rectangle,
 selects TRACK and arms. Twice, in one process: a clean run, then a run in which a
 second process (this script with ``--flood-child``) sends ``N`` messages a second (20k
@@ -31,7 +32,8 @@ end; the truth's time):
 
 The flood run is judged against the clean one: ``ok`` is true when the override rate
 is at least 19 Hz, no gap is over 0.1 s, the cross-track RMS is within 1.2x of the
-clean run's and no failsafe was heard.
+clean run's and no failsafe was heard. ``--baseline REV`` runs the same at REV too
+(:mod:`asr_autopilot.sim.baseline`) and prints both and the ratios.
 """
 
 from __future__ import annotations
@@ -53,11 +55,12 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink2
 
 from asr_autopilot.errors import AsrError
-from asr_autopilot.gcs.groundstation import MODES, GroundStation
+from asr_autopilot.gcs.groundstation import MODES
 from asr_autopilot.guidance.scenarios import SCENARIO_NAMES, make_scenario
-from asr_autopilot.io.links import free_udp_port
+from asr_autopilot.sim import baseline
 from asr_autopilot.sim.metrics import cross_track_m
-from asr_autopilot.sim.processes import ProcessGroup, cpu_s
+from asr_autopilot.sim.processes import cpu_s
+from asr_autopilot.sim.stack import AutopilotOptions, SitlOptions, Stack, StackOptions
 from sitl.truth import override_figures, read_truth
 
 #: The flooder's MAVLink system id (a companion computer on the link).
@@ -138,41 +141,17 @@ class RunFigures:
 def fly(workdir: Path, flood: tuple[float, float] | None) -> RunFigures:
     """The rectangle in TRACK; with ``flood`` = (rate_hz, seconds), flooded."""
     workdir.mkdir(parents=True, exist_ok=True)
-    sitl_port, gcs_port = free_udp_port(), free_udp_port()
     truth_path = workdir / "truth.npz"
-    group = ProcessGroup()
-    gcs = GroundStation(f"udpin:127.0.0.1:{gcs_port}")
-    texts_seen = 0
-    try:
-        group.start(
-            [
-                sys.executable,
-                "-m",
-                "sitl.cli",
-                "--listen",
-                f"udpin:127.0.0.1:{sitl_port}",
-                "--truth",
-                str(truth_path),
-            ],
-            workdir / "sitl.log",
-        )
-        autopilot = group.start(
-            [
-                sys.executable,
-                "-m",
-                "asr_autopilot.cli.autopilot",
-                "--vehicle",
-                f"udpout:127.0.0.1:{sitl_port}",
-                "--gcs",
-                f"udpout:127.0.0.1:{gcs_port}",
-                "--params",
-                str(workdir / "params.json"),
-                "--mission",
-                str(workdir / "mission.json"),
-            ],
-            workdir / "autopilot.log",
-        )
-        gcs.wait_for("HEARTBEAT", 60.0, lambda m: m.src_system == 1)
+    options = StackOptions(
+        logs=workdir,
+        sitl=SitlOptions(lockstep=False, truth=truth_path),
+        autopilot=AutopilotOptions(
+            params=workdir / "params.json", mission=workdir / "mission.json"
+        ),
+    )
+    with Stack(options) as stack:
+        gcs, autopilot = stack.gcs, stack.autopilot
+        stack.wait_heartbeat(60.0)
         index = SCENARIO_NAMES.index(PATH)
         if gcs.param_set("TRK_PATH", index) != index:
             raise AsrError("the autopilot refused TRK_PATH")
@@ -220,9 +199,6 @@ def fly(workdir: Path, flood: tuple[float, float] | None) -> RunFigures:
             out, _ = child.communicate(timeout=60.0)
             sent = float(json.loads(out)["sent_per_type"]) / flood_s
         failsafes = [t for t in gcs.heard.texts()[texts_seen:] if "ailsafe" in t]
-    finally:
-        gcs.close()
-        group.close()
     truth = read_truth(truth_path)
     rate, gap = override_figures(truth, t0, t1)
     inside = (truth["t_s"] >= t0) & (truth["t_s"] <= t1)
@@ -248,6 +224,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--rate-hz", type=float, default=20000.0, help="messages/s of each type")
     p.add_argument("--flood-s", type=float, default=30.0, help="seconds of flood")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    baseline.add_baseline_argument(p)
     a = p.parse_args(args)
     with tempfile.TemporaryDirectory(prefix="bench-flood-") as tmp:
         clean = fly(Path(tmp) / "clean", None)
@@ -267,7 +244,9 @@ def main(argv: list[str] | None = None) -> int:
         "ok": ok,
         "cpus": os.cpu_count(),
     }
-    if a.json:
+    if a.baseline is not None:
+        baseline.report(result, a.baseline, Path(__file__), argv, a.json)
+    elif a.json:
         print(json.dumps(result))
     else:
         for name, run in (("clean", clean), ("flood", flooded)):

@@ -1,13 +1,14 @@
 #!/usr/bin/env python3
 """How much faster than real time asr-sitl runs in lockstep with a minimal client.
 
-    python tools/benchmarks/system/bench_sitl.py [--sim-seconds S] [--json]
+    python tools/benchmarks/system/bench_sitl.py [--sim-seconds S] [--json] [--baseline REV]
 
 Starts ``asr-sitl --lockstep`` as a process on a free 127.0.0.1 port and answers every
 handshake with :class:`sitl.client.SitlClient` (an override and the TIMESYNC echo,
 nothing else), for S simulated seconds. The ratio printed is simulated time over wall
 time, both measured in this process from the first to the last handshake; ``--json``
-prints {"sim_s", "wall_s", "realtime_factor", "handshakes_per_s"}.
+prints {"sim_s", "wall_s", "realtime_factor", "handshakes_per_s"}. ``--baseline REV``
+runs the same at REV too (:mod:`asr_autopilot.sim.baseline`) and prints both and the ratios.
 """
 
 from __future__ import annotations
@@ -17,8 +18,12 @@ import json
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 from asr_autopilot.io.links import free_udp_port
+from asr_autopilot.sim import baseline
+from asr_autopilot.sim.processes import stop
+from asr_autopilot.sim.stack import SitlOptions, udpin, udpout
 from sitl.client import SitlClient
 
 
@@ -27,12 +32,11 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0] if __doc__ else None)
     parser.add_argument("--sim-seconds", type=float, default=60.0)
     parser.add_argument("--json", action="store_true")
+    baseline.add_baseline_argument(parser)
     args = parser.parse_args(argv)
     port = free_udp_port()
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "sitl.cli", "--listen", f"udpin:127.0.0.1:{port}", "--lockstep"],
-    )
-    client = SitlClient(f"udpout:127.0.0.1:{port}")
+    proc = subprocess.Popen(SitlOptions(lockstep=True).command(udpin(port)))
+    client = SitlClient(udpout(port))
     try:
         client.lockstep(0.1, lambda _t: [1500] * 4)  # connected and locked
         counted = {"n": 0}
@@ -48,15 +52,16 @@ def main(argv: list[str] | None = None) -> int:
         sim = client.sim_time_ns / 1e9 - t0_sim
     finally:
         client.close()
-        proc.terminate()
-        proc.wait(timeout=10)
+        stop(proc)
     report = {
         "sim_s": sim,
         "wall_s": wall,
         "realtime_factor": sim / wall,
         "handshakes_per_s": counted["n"] / wall,
     }
-    if args.json:
+    if args.baseline is not None:
+        baseline.report(report, args.baseline, Path(__file__), argv, args.json)
+    elif args.json:
         print(json.dumps(report))
     else:
         print(f"asr-sitl lockstep, minimal client: {sim:.1f} s simulated in {wall:.2f} s wall")

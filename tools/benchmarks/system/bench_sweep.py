@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """What asr-sweep's parallelism buys, and what a run costs beyond its flight.
 
-    python tools/benchmarks/system/bench_sweep.py [--runs N] [--no-ray] [--json]
+    python tools/benchmarks/system/bench_sweep.py [--runs N] [--no-ray] [--json] [--baseline REV]
 
 One small SITL spec (the paper's line y = 3 as a waypoint mission, seeds 1 to N, the
 shipped autopilot and SITL files) flown four ways in one run of this tool:
@@ -14,7 +14,9 @@ shipped autopilot and SITL files) flown four ways in one run of this tool:
 Prints one JSON object (``--json``) or a table: runs per minute of each (wall time of
 the whole asr-sweep process, start-up included), the 2-worker rate over the 1-worker
 rate, and ``overhead_s_per_run`` = (the 1-worker sweep's wall time - the baseline's) / N:
-what the worker process, its imports and the table cost each run.
+what the worker process, its imports and the table cost each run. ``--baseline REV``
+runs the same at REV too (:mod:`asr_autopilot.sim.baseline`) and prints both and the ratios
+(the direct runs here are this tool's "baseline" flights, not a revision).
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from asr_autopilot.sim import baseline
 from asr_autopilot.sim.provenance import source_commit
 from asr_autopilot.sweep.plan import plan, resolve
 from asr_autopilot.sweep.sitl_runner import run_sitl
@@ -67,6 +70,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--runs", type=int, default=4, help="SITL runs per sweep (default 4)")
     p.add_argument("--no-ray", action="store_true", help="leave out the local Ray")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    baseline.add_baseline_argument(p)
     args = p.parse_args(argv)
     with tempfile.TemporaryDirectory(prefix="bench-sweep-") as tmp:
         folder = Path(tmp)
@@ -97,7 +101,9 @@ def main(argv: list[str] | None = None) -> int:
         "workers_2_over_1": round(w1 / w2, 3),
         "overhead_s_per_run": round((w1 - direct_s) / n, 3),
     }
-    if args.json:
+    if args.baseline is not None:
+        baseline.report(result, args.baseline, Path(__file__), argv, args.json)
+    elif args.json:
         print(json.dumps(result))
     else:
         for key, value in result.items():
