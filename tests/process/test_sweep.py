@@ -164,12 +164,14 @@ def test_a_sweep_killed_with_kill_9_resumes_and_loses_only_the_runs_in_flight(
 def test_a_run_that_hangs_is_killed_at_its_timeout_and_the_sweep_goes_on(
     tmp_path: Path,
 ) -> None:
-    # 1000 RK4 substeps a control step: a minute of plant integration, far past 15 s
+    # 1000 RK4 substeps a control step over 300 s: 6000 steps of about 5 ms of plant
+    # integration each, 30 s on the fastest day measured here (2026-12-25: 100 s took
+    # 10 s, and a 100 s run once finished inside the 15 s), far past 15 s
     spec = spec_file(
         tmp_path,
         OFFLINE.replace("timeout_s = 240", "timeout_s = 15")
         .replace("seed = [1, 2]", 'seed = [1]\n"sim.rk4_substeps" = [5, 1000]')
-        .replace("duration_s = 20.0", "duration_s = 100.0"),
+        .replace("duration_s = 20.0", "duration_s = 300.0"),
     )
     started = time.monotonic()
     proc = start(str(spec), "--out", str(tmp_path / "out"), "--workers", "2", "--no-figures")

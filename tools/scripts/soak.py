@@ -51,14 +51,19 @@ from types import FrameType
 from typing import Any
 
 from asr_autopilot.errors import AsrError
-from asr_autopilot.gcs.groundstation import GroundStation
 from asr_autopilot.gcs.mission_client import MissionClient
-from asr_autopilot.io.links import free_udp_port
 from asr_autopilot.io.mavlink_io import Incoming
 from asr_autopilot.mavlink_numbers import MavFrame, MissionCommand
 from asr_autopilot.mission.items import MissionItem
 from asr_autopilot.mission.wire import m_to_e4
-from asr_autopilot.sim.processes import ProcessGroup, cpu_s, rss_kib
+from asr_autopilot.sim.processes import cpu_s, rss_kib
+from asr_autopilot.sim.stack import (
+    AutopilotOptions,
+    ProcessDiedError,
+    SitlOptions,
+    Stack,
+    StackOptions,
+)
 
 RECTANGLE_M = ((2.0, 2.0), (-2.0, 2.0), (-2.0, -2.0), (2.0, -2.0), (2.0, 2.0))
 """Corners (north, east) m about home: the paper's Gazebo rectangle, closed."""
@@ -241,58 +246,18 @@ def summary(windows: list[Window], laps: list[Lap], warmup: int) -> dict[str, An
     return out
 
 
-class Stack:
-    """asr-sitl, asr-autopilot and a ground station; always torn down by :meth:`close`."""
-
-    def __init__(self, workdir: Path, duration_s: float, rrd: bool) -> None:
-        self.procs = ProcessGroup(stop_timeout_s=15.0)
-        gcs_port = free_udp_port()
-        self.gs = GroundStation(f"udpin:127.0.0.1:{gcs_port}")
-        sitl_port = free_udp_port()  # the ground station holds gcs_port: no collision
-        self.rrd = workdir / "soak.rrd" if rrd else None
-        try:
-            self.sitl = self.procs.start(
-                [
-                    sys.executable,
-                    "-m",
-                    "sitl.cli",
-                    "--listen",
-                    f"udpin:127.0.0.1:{sitl_port}",
-                    "--lockstep",
-                    "--duration",
-                    f"{duration_s:.0f}",
-                ],
-                workdir / "sitl.log",
-            )
-            self.autopilot = self.procs.start(
-                [
-                    sys.executable,
-                    "-m",
-                    "asr_autopilot.cli.autopilot",
-                    "--vehicle",
-                    f"udpout:127.0.0.1:{sitl_port}",
-                    "--gcs",
-                    f"udpout:127.0.0.1:{gcs_port}",
-                    "--params",
-                    str(workdir / "params.json"),
-                    "--mission",
-                    str(workdir / "mission.json"),
-                    *([] if self.rrd is None else ["--rrd", str(self.rrd)]),
-                ],
-                workdir / "autopilot.log",
-            )
-        except BaseException:
-            self.close()
-            raise
-
-    def check_alive(self) -> None:
-        for proc, name in ((self.sitl, "asr-sitl"), (self.autopilot, "asr-autopilot")):
-            if proc.poll() is not None:
-                raise SoakError(f"{name} exited early with status {proc.returncode}")
-
-    def close(self) -> None:
-        self.gs.close()
-        self.procs.close()
+def start_stack(workdir: Path, duration_s: float, rrd: Path | None) -> Stack:
+    """asr-sitl (lockstep, ending by itself after ``duration_s``), asr-autopilot (its
+    state in ``workdir``, recording to ``rrd``) and a ground station: sim/stack.py's."""
+    options = StackOptions(
+        logs=workdir,
+        sitl=SitlOptions(lockstep=True, duration_s=duration_s),
+        autopilot=AutopilotOptions(
+            params=workdir / "params.json", mission=workdir / "mission.json", rrd=rrd
+        ),
+        stop_timeout_s=15.0,
+    )
+    return Stack(options)
 
 
 def _accepted(stack: Stack, ask: Callable[[], int]) -> Callable[[], bool]:
@@ -313,10 +278,11 @@ def run(
 ) -> tuple[Soak, dict[str, Any]]:
     """Fly the soak; the folded observations and facts about the run."""
     end_s = 60.0 * sim_minutes
-    stack = Stack(workdir, end_s + 120.0, rrd)
+    rrd_path = workdir / "soak.rrd" if rrd else None
+    stack = start_stack(workdir, end_s + 120.0, rrd_path)
     wall0 = time.monotonic()
     try:
-        gs = stack.gs
+        gs = stack.gcs
         soak = Soak(window_s, stack.autopilot.pid, stack.sitl.pid)
         gs.keep = soak.take
         gs.until(
@@ -353,8 +319,8 @@ def run(
         facts: dict[str, Any] = {"wall_s": time.monotonic() - wall0}
         stack.autopilot.send_signal(signal.SIGINT)
         facts["autopilot_exit"] = stack.autopilot.wait(timeout=30)
-        if stack.rrd is not None:
-            facts["rrd_mib"] = stack.rrd.stat().st_size / 2**20
+        if rrd_path is not None:
+            facts["rrd_mib"] = rrd_path.stat().st_size / 2**20
         return soak, facts
     finally:
         stack.close()
@@ -407,7 +373,7 @@ def main(argv: list[str] | None = None) -> int:
                 not args.no_rrd,
                 show,
             )
-        except (SoakError, TimeoutError, OSError) as err:
+        except (SoakError, ProcessDiedError, TimeoutError, OSError) as err:
             print(f"soak failed: {err}", file=sys.stderr)
             for log in ("autopilot.log", "sitl.log"):
                 lines = (workdir / log).read_text(encoding="utf-8", errors="replace").splitlines()
