@@ -36,7 +36,9 @@ import json
 import math
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -46,6 +48,7 @@ from asr_autopilot.control.linearise import rk4
 from asr_autopilot.control.mpc import (
     IncrementalMpc,
     MpcCounters,
+    MpcResult,
     SolveStatus,
     StepParts,
 )
@@ -210,6 +213,20 @@ class Run:
     counters: dict[str, int] = field(default_factory=dict)
     failure_statuses: dict[str, int] = field(default_factory=dict)
 
+    def timed_step(self, mpc: IncrementalMpc, solve: Callable[[], MpcResult]) -> MpcResult:
+        """``solve()`` (one ``mpc.step``) and the next step's ``mpc.prepare()``, each timed
+        and kept with the step's parts."""
+        t0 = time.perf_counter()
+        result = solve()
+        t1 = time.perf_counter()
+        mpc.prepare()
+        t2 = time.perf_counter()
+        self.step_s.append(t2 - t0)
+        self.step_only_s.append(t1 - t0)
+        self.prepare_s.append(t2 - t1)
+        self.parts.append(mpc.last_parts_s)
+        return result
+
     def add_counters(self, counters: MpcCounters) -> None:
         for key, value in counters.as_dict().items():
             self.counters[key] = self.counters.get(key, 0) + value
@@ -249,17 +266,9 @@ def run_paper(config: ControllerConfig, steps: int, every: int) -> tuple[Run, Ba
     for k in range(steps):
         ref = scenario.trajectory.window(k * s.dt_s, s.dt_s, s.prediction_horizon)
         prev = mpc.tau_prev.copy()
-        t0 = time.perf_counter()
-        result = mpc.step(x, ref)
-        t1 = time.perf_counter()
-        mpc.prepare()
-        t2 = time.perf_counter()
-        run.step_s.append(t2 - t0)
-        run.step_only_s.append(t1 - t0)
-        run.prepare_s.append(t2 - t1)
-        run.parts.append(mpc.last_parts_s)
+        result = run.timed_step(mpc, partial(mpc.step, x, ref))
         if k % every == 0:
-            base.ours_s.append(t2 - t0)
+            base.ours_s.append(run.step_s[-1])
             t0 = time.perf_counter()
             tau = textbook.step(x, ref, prev)
             base.theirs_s.append(time.perf_counter() - t0)
@@ -294,15 +303,7 @@ def run_flown(
             ref = scenario.trajectory.window(k * s.dt_s, s.dt_s, s.prediction_horizon)
             state, v = x[0, :5], float(x[0, 5])
             prev = mpc.tau_prev.copy()
-            t0 = time.perf_counter()
-            result = mpc.step(state, ref, sway_m_s=v)
-            t1 = time.perf_counter()
-            mpc.prepare()
-            t2 = time.perf_counter()
-            run.step_s.append(t2 - t0)
-            run.step_only_s.append(t1 - t0)
-            run.prepare_s.append(t2 - t1)
-            run.parts.append(mpc.last_parts_s)
+            result = run.timed_step(mpc, partial(mpc.step, state, ref, sway_m_s=v))
             t0 = time.perf_counter()
             other = shadow.step(state, ref, tau_prev=prev, sway_m_s=v)
             shadow.prepare()
