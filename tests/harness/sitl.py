@@ -40,7 +40,7 @@ def running_sitl(
     """``asr-sitl --listen udpin:127.0.0.1:<free port> *args`` for the with-block (the
     command line from :class:`asr_autopilot.sim.stack.SitlOptions`)."""
     port = free_udp_port()
-    cmd = SitlOptions(lockstep=False, truth=truth, extra=args).command(udpin(port))
+    cmd = SitlOptions(lockstep=lockstep, truth=truth, extra=args).command(udpin(port))
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     client = SitlClient(f"udpout:127.0.0.1:{port}")
     client.alive = lambda: proc.poll() is None
