@@ -102,6 +102,8 @@ class OfflineNoise:
 
 
 SEARCHES = ("random", "tpe")
+#: Diagonal entries of Q (x, y, psi, u, r) and of R (F_u, F_r) a tune searches.
+N_Q, N_R = 5, 2
 
 
 @dataclass(frozen=True)
@@ -113,10 +115,11 @@ class TuneSettings:
     seed: int
     search: str
     """random (log-uniform draws) or tpe (Optuna's TPE sampler, the tune extra)."""
-    q_range: tuple[float, float]
-    """Each diagonal entry of Q drawn log-uniformly in [lo, hi]."""
-    r_range: tuple[float, float]
-    """Each diagonal entry of R drawn log-uniformly in [lo, hi]."""
+    q_ranges: tuple[tuple[float, float], ...] | None
+    """Each diagonal entry of Q drawn log-uniformly in its [lo, hi] (five pairs); None:
+    Q held at the spec's own (``q_weights = "fixed"``)."""
+    r_ranges: tuple[tuple[float, float], ...] | None
+    """The same for R (two pairs); None: R held at the spec's own."""
 
 
 @dataclass(frozen=True)
@@ -250,29 +253,49 @@ def _tune(raw: Mapping[str, Any], spec: SweepSpec) -> TuneSettings:
     search = raw.get("search", "random")
     if search not in SEARCHES:
         raise ConfigError(file, "tune.search", f"want one of {', '.join(SEARCHES)}")
+    q_ranges = _log_ranges(raw.get("q_weights", {"log_uniform": [0.1, 100.0]}), file, "q", N_Q)
+    r_ranges = _log_ranges(raw.get("r_weights", {"log_uniform": [0.01, 100.0]}), file, "r", N_R)
+    if q_ranges is None and r_ranges is None:
+        raise ConfigError(file, "tune.q_weights", 'Q and R both "fixed": nothing to search')
     return TuneSettings(
         trials=_integer(raw.get("trials", 20), file, "tune.trials", 1, 10_000),
         seed=_integer(raw.get("seed", 0), file, "tune.seed", 0, 2**63 - 1),
         search=search,
-        q_range=_log_range(raw.get("q_weights", {"log_uniform": [0.1, 100.0]}), file, "q"),
-        r_range=_log_range(raw.get("r_weights", {"log_uniform": [0.01, 100.0]}), file, "r"),
+        q_ranges=q_ranges,
+        r_ranges=r_ranges,
     )
 
 
-def _log_range(raw: Any, file: str, which: str) -> tuple[float, float]:
+#: The largest weight a tune may draw.
+WEIGHT_MAX = 1e6
+
+
+def _log_ranges(raw: Any, file: str, which: str, n: int) -> tuple[tuple[float, float], ...] | None:
+    """``{log_uniform = [LO, HI]}`` (every entry), ``{log_uniform = [[LO, HI], ...]}`` (one
+    pair per entry) or ``"fixed"`` (None: the spec's own weights)."""
     key = f"tune.{which}_weights"
-    bounds = raw.get("log_uniform") if isinstance(raw, Mapping) and len(raw) == 1 else None
-    ok = (
-        isinstance(bounds, list)
-        and len(bounds) == 2
-        and all(is_number(b) for b in bounds)
-        and 0.0 < bounds[0] <= bounds[1] <= 1e6
+    if raw == "fixed":
+        return None
+    want = (
+        f"want {{log_uniform = [LO, HI]}}, {{log_uniform = [[LO, HI], ...]}} with {n} pairs, "
+        f'or "fixed", with 0 < LO <= HI <= {WEIGHT_MAX:g}, got {raw!r}'
     )
-    if not ok or bounds is None:
-        raise ConfigError(
-            file, key, f"want {{log_uniform = [LO, HI]}} with 0 < LO <= HI <= 1e6, got {raw!r}"
-        )
-    return float(bounds[0]), float(bounds[1])
+    bounds = raw.get("log_uniform") if isinstance(raw, Mapping) and len(raw) == 1 else None
+    if not isinstance(bounds, list):
+        raise ConfigError(file, key, want)
+    pairs = bounds if bounds and all(isinstance(b, list) for b in bounds) else [bounds] * n
+    if len(pairs) != n or not all(_is_log_range(p) for p in pairs):
+        raise ConfigError(file, key, want)
+    return tuple((float(lo), float(hi)) for lo, hi in pairs)
+
+
+def _is_log_range(pair: Any) -> bool:
+    return (
+        isinstance(pair, list)
+        and len(pair) == 2
+        and all(is_number(b) for b in pair)
+        and 0.0 < pair[0] <= pair[1] <= WEIGHT_MAX
+    )
 
 
 def _base_controller(spec: SweepSpec) -> ControllerConfig:

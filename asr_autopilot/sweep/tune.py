@@ -24,7 +24,7 @@ import io
 import math
 import os
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -48,7 +48,6 @@ from asr_autopilot.sweep.spec import SweepSpec, TuneSettings, load_spec
 TRIAL = "trial"
 Q_AXIS = "mpc.q_weights"
 R_AXIS = "mpc.r_weights"
-N_Q, N_R = 5, 2
 #: Significant digits the drawn weights keep (readable files, stable run ids).
 DIGITS = 4
 
@@ -70,11 +69,24 @@ def _say(text: str) -> None:
     print(f"asr-sweep tune: {text}", file=sys.stderr, flush=True)
 
 
-class RandomSearch:
-    """Log-uniform draws of every entry, seeded: all trials known at once."""
+def _draws(
+    ranges: tuple[tuple[float, float], ...] | None,
+    held: tuple[float, ...],
+    draw: Callable[[int, float, float], float],
+) -> tuple[float, ...]:
+    """One weight per entry, ``draw(k, lo, hi)`` in its range (rounded), or ``held``
+    when the spec holds them ("fixed")."""
+    if ranges is None:
+        return held
+    return tuple(_round(draw(k, lo, hi)) for k, (lo, hi) in enumerate(ranges))
 
-    def __init__(self, tune: TuneSettings) -> None:
+
+class RandomSearch:
+    """Log-uniform draws of every searched entry, seeded: all trials known at once."""
+
+    def __init__(self, tune: TuneSettings, baseline: Trial) -> None:
         self.tune = tune
+        self.baseline = baseline
         self.rng = np.random.default_rng(tune.seed)
 
     def ask(self, first: int, n: int) -> list[Trial]:
@@ -85,22 +97,36 @@ class RandomSearch:
         """Random search learns nothing."""
 
     def _draw(self, number: int) -> Trial:
-        def entries(lo: float, hi: float, n: int) -> tuple[float, ...]:
-            logs = self.rng.uniform(math.log(lo), math.log(hi), n)
-            return tuple(_round(math.exp(v)) for v in logs)
+        def log_uniform(_k: int, lo: float, hi: float) -> float:
+            return math.exp(self.rng.uniform(math.log(lo), math.log(hi)))
 
-        return Trial(number, entries(*self.tune.q_range, N_Q), entries(*self.tune.r_range, N_R))
+        b, t = self.baseline, self.tune
+        return Trial(
+            number,
+            _draws(t.q_ranges, b.q_weights, log_uniform),
+            _draws(t.r_ranges, b.r_weights, log_uniform),
+        )
+
+
+def _suggester(handle: Any, name: str) -> Callable[[int, float, float], float]:
+    """Entry k of ``name`` (q or r) suggested log-uniformly by an Optuna trial."""
+
+    def one(k: int, lo: float, hi: float) -> float:
+        return float(handle.suggest_float(f"{name}{k}", lo, hi, log=True))
+
+    return one
 
 
 class TpeSearch:
     """Optuna's TPE sampler (seeded), asked and told in batches."""
 
-    def __init__(self, tune: TuneSettings) -> None:
+    def __init__(self, tune: TuneSettings, baseline: Trial) -> None:
         import optuna  # noqa: PLC0415
 
         optuna.logging.set_verbosity(optuna.logging.WARNING)
         self.optuna = optuna
         self.tune = tune
+        self.baseline = baseline
         self.study = optuna.create_study(
             direction="minimize", sampler=optuna.samplers.TPESampler(seed=tune.seed)
         )
@@ -110,14 +136,9 @@ class TpeSearch:
         out = []
         for i in range(n):
             handle = self.study.ask()
-            q = tuple(
-                _round(handle.suggest_float(f"q{k}", *self.tune.q_range, log=True))
-                for k in range(N_Q)
-            )
-            r = tuple(
-                _round(handle.suggest_float(f"r{k}", *self.tune.r_range, log=True))
-                for k in range(N_R)
-            )
+            b, t = self.baseline, self.tune
+            q = _draws(t.q_ranges, b.q_weights, _suggester(handle, "q"))
+            r = _draws(t.r_ranges, b.r_weights, _suggester(handle, "r"))
             self._asked[first + i] = handle
             out.append(Trial(first + i, q, r))
         return out
@@ -163,11 +184,11 @@ def tune_main(argv: Sequence[str]) -> int:
         return 2
     workers = args.workers or os.cpu_count() or 1
     tune = spec.tune
-    search: RandomSearch | TpeSearch = (
-        TpeSearch(tune) if tune.search == "tpe" else RandomSearch(tune)
-    )
     base_mpc = spec.base_table("mpc")
     baseline = Trial(0, tuple(base_mpc["q_weights"]), tuple(base_mpc["r_weights"]))
+    search: RandomSearch | TpeSearch = (
+        TpeSearch(tune, baseline) if tune.search == "tpe" else RandomSearch(tune, baseline)
+    )
     total = (tune.trials + 1) * len(runs)
     _say(
         f"{spec.name}: {tune.trials} trials ({tune.search}) and the baseline, each on "
