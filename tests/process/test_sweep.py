@@ -215,7 +215,9 @@ def test_without_the_ray_extra_ray_is_one_line(tmp_path: Path) -> None:
 
 
 def test_ctrl_c_stops_the_runs_in_flight_and_keeps_the_table(tmp_path: Path) -> None:
-    spec = spec_file(tmp_path, OFFLINE.replace("seed = [1, 2]", "seed = [1, 2, 3]"))
+    # 40 runs of about 1-2 s on one worker: far more than can finish between the first
+    # row and the Ctrl-C (three runs once all finished first, on a fast day)
+    spec = spec_file(tmp_path, OFFLINE.replace("seed = [1, 2]", "seed = {from = 1, to = 40}"))
     out = tmp_path / "out"
     proc = start(str(spec), "--out", str(out), "--workers", "1", "--no-figures")
     until(lambda: (out / "results.csv").exists() and len(rows(out)) >= 1, 240, "a row")
@@ -223,7 +225,7 @@ def test_ctrl_c_stops_the_runs_in_flight_and_keeps_the_table(tmp_path: Path) -> 
     _, stderr = proc.communicate(timeout=60)
     assert proc.returncode == 130, stderr
     assert "--resume goes on" in stderr
-    assert len(rows(out)) >= 1
+    assert 1 <= len(rows(out)) < 40
     until(lambda: not workers_of(proc.pid), 30, "the workers to stop")
 
 

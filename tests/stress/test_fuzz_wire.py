@@ -45,7 +45,7 @@ from sitl.truth import read_truth
 from tests.harness.mavlink_fuzz import broken_datagram as broken
 from tests.harness.mavlink_fuzz import budget, pack
 from tests.harness.stack import running_stack
-from tests.harness.udp_proxy import UdpProxy
+from tests.harness.udp_proxy import Faults
 
 PWM = load_sitl(config_dir() / "sitl.toml").vehicle.pwm
 PARAM_NAMES = make_store(load_autopilot(config_dir() / "autopilot.toml"), None).names()
@@ -265,15 +265,10 @@ def test_garbage_and_hostile_frames_on_every_link_leave_the_stack_flying(
     mission_file = tmp_path / "mission.json"
     MissionStore(mission_file).save(_mission())
     stored = mission_file.read_bytes()
-    sitl_port = free_udp_port()
-    with (
-        UdpProxy(sitl_port) as proxy,
-        running_stack(
-            tmp_path,
-            sitl_args=["--listen", f"udpin:127.0.0.1:{sitl_port}"],
-            autopilot_args=["--vehicle", f"udpout:127.0.0.1:{proxy.port}"],
-        ) as stack,
-    ):
+    # the vehicle link through a relay without faults, to inject datagrams both ways
+    with running_stack(tmp_path, vehicle_faults=Faults()) as stack:
+        proxy = stack.vehicle_proxy
+        assert proxy is not None
         gcs = stack.gcs
         stack.engage("line-y3")
         gcs.until(lambda: gcs.heartbeat_state() == (True, TRACK), 10.0, what="armed in TRACK")
