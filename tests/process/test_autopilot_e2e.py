@@ -164,7 +164,10 @@ def test_kill_9_of_the_autopilot_leaves_the_thrusters_neutral_within_the_timeout
 
 
 def test_losing_the_ground_station_triggers_the_configured_action(tmp_path: Path) -> None:
-    with running_stack(tmp_path, ["--duration", "200"]) as stack:
+    # 600 simulated s: a passing run is at 133 s when it ends (lockstep flies ~17x real
+    # time); at 200 s a slow ground-station side once found the SITL gone, and the
+    # vehicle-time telemetry with it, before the last SERVO_OUTPUT_RAW
+    with running_stack(tmp_path, ["--duration", "600"]) as stack:
         gcs = stack.gcs
         gcs.wait_for("HEARTBEAT", 30.0, lambda m: m.src_system == 1)
         assert gcs.param_set("FS_GCS_TMO", 3.0) == 3.0  # 3 missed 1 Hz heartbeats

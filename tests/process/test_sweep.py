@@ -214,9 +214,11 @@ def test_without_the_ray_extra_ray_is_one_line(tmp_path: Path) -> None:
     assert not (tmp_path / "o").exists()
 
 
+@pytest.mark.usefixtures("sigint_handled")
 def test_ctrl_c_stops_the_runs_in_flight_and_keeps_the_table(tmp_path: Path) -> None:
-    # 40 runs of about 1-2 s on one worker: far more than can finish between the first
-    # row and the Ctrl-C (three runs once all finished first, on a fast day)
+    # sigint_handled: under a shell's background job the sweep would start with SIGINT
+    # ignored and fly all its runs (exit 0). 40 runs of 1-2 s on one worker: far more
+    # than can finish between the first row and the Ctrl-C
     spec = spec_file(tmp_path, OFFLINE.replace("seed = [1, 2]", "seed = {from = 1, to = 40}"))
     out = tmp_path / "out"
     proc = start(str(spec), "--out", str(out), "--workers", "1", "--no-figures")
