@@ -145,8 +145,13 @@ class Ports:
 
     @classmethod
     def pick(cls) -> Ports:
-        """Two free ports, the autopilot sending straight to them."""
-        sitl, gcs = free_udp_port(), free_udp_port()
+        """Two free ports, distinct, the autopilot sending straight to them. Each probe's
+        socket is closed before the next, so the kernel may hand the same port out twice;
+        then the second is drawn again."""
+        sitl = free_udp_port()
+        gcs = free_udp_port()
+        while gcs == sitl:
+            gcs = free_udp_port()
         return cls(sitl, gcs, sitl, gcs)
 
 
